@@ -1,0 +1,164 @@
+// Session: the per-stream repair engine. Frames go in one at a time; repaired
+// frames come out in the same order, each after the lookahead of L frames has
+// arrived (L = 0 is purely causal).
+//
+// What it computes for a marker m missing at frame t (see engine notes in
+// session.cc and the survey, ../shared/reference):
+//   1. Local model (default predictor). From the window's pairwise distance
+//      statistics, the K visible markers most rigidly linked to m (smallest
+//      distance standard deviation) are chosen, and m is written as an affine
+//      combination of them plus a normal term,
+//          m = n_1 + sum_k a_k (n_k - n_1) + b * nu,  nu = (n_2-n_1) x (n_3-n_1) / |n_2-n_1|,
+//      fitted by weighted ridge least squares on window frames where all are
+//      seen (temporal weights centred on t). The model is invariant to any
+//      rigid motion of the body, so it needs no global alignment, and is exact
+//      for markers on one rigid segment (the bone-length prior of survey
+//      Sec. 4.1 holds by construction); it is the distance-weighted locality
+//      the PCA filler of Gloersen & Federolf relies on, pushed to its limit.
+//   2. Global low-rank model (fallback when fewer than 2 linked neighbours are
+//      visible). Every frame is rigidly aligned to a running reference shape
+//      (weighted Kabsch over visible markers), and the aligned frame is
+//      modelled as mean + U w with U a 3M x r orthonormal basis (survey Eq. 4,
+//      frame representation Eq. 2). U is tracked per frame on the observed
+//      entries by a Grassmannian rank-one update (GROUSE, Balzano et al. 2010,
+//      the same family as PETRELS) and re-anchored by a warm-started
+//      soft-impute window solve (survey Eq. 21, Alg. 2, Sec. 8.2) that runs off
+//      the per-frame path (WindowSolveJob).
+//   3. Continuity. The offset between the last published value of m and the
+//      model's value at the same frame is carried into the gap, and, once the
+//      lookahead sees m again at frame g, is blended linearly so the filled
+//      trajectory meets the observed one at g without a jump. A change of
+//      model mid-gap re-anchors the offset, so the output never jumps.
+//
+// Threading: a Session is not thread safe; one thread (or strand) owns it. The
+// only work meant for another thread is WindowSolveJob::Run(), which touches
+// nothing but the job. Time never comes from a clock: only from frames.
+//
+// Determinism: a solve prepared at frame s is adopted when frame s + D is
+// processed (D = options.solve_adopt_delay_frames). A caller that runs each job
+// before D more frames arrive (mend fill runs it at once) gets output that is a
+// pure function of the input; a job that comes back later is adopted on
+// arrival and counted in SessionCounters::solves_late.
+#ifndef MEND_STREAMING_SESSION_H_
+#define MEND_STREAMING_SESSION_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "streaming/motion.h"
+#include "streaming/status.h"
+
+namespace mend::streaming {
+
+enum class SessionMethod {
+  kLocal,   // local model, global as fallback (default)
+  kGlobal,  // global low-rank model only (for comparison)
+  kHold,    // last value carried with the rigid motion of the visible markers (baseline)
+};
+const char* SessionMethodName(SessionMethod m);
+Result<SessionMethod> ParseSessionMethod(const std::string& name);
+
+struct SessionOptions {
+  // Frames held back before a frame is published. 0 = causal.
+  int lookahead_frames = 0;
+  // Frames of history the models learn from. Default: 4 s at 120 Hz.
+  int window_frames = 480;
+  SessionMethod method = SessionMethod::kLocal;
+  // Local model: neighbours per missing marker, and the temporal weight scale
+  // (frames; training frames at distance d from t weigh exp(-d / scale)).
+  int neighbours = 4;
+  double temporal_scale_frames = 240.0;
+  double ridge = 1e-3;            // relative ridge on the local normal equations
+  // Global model.
+  int max_rank = 20;
+  double energy_kept = 0.999;     // rank = smallest r keeping this share of energy
+  double grouse_step = 0.1;       // GROUSE step size
+  // Background window solves: first after `solve_first_frames`, then every
+  // `solve_interval_frames`; adopted `solve_adopt_delay_frames` after prepared.
+  int solve_first_frames = 30;
+  int solve_interval_frames = 120;
+  int solve_adopt_delay_frames = 30;
+  int solve_max_iterations = 30;
+  // Coordinates beyond this magnitude are treated as missing and counted.
+  double max_abs_coordinate_mm = 1.0e5;
+
+  // OK, or InvalidArgument naming the bad field.
+  Status Validate() const;
+};
+
+struct SessionCounters {
+  uint64_t frames_in = 0;
+  uint64_t frames_out = 0;
+  uint64_t marker_observed = 0;
+  uint64_t marker_filled = 0;
+  uint64_t marker_predicted = 0;
+  uint64_t marker_unrecoverable = 0;
+  uint64_t invalid_values = 0;    // NaN, infinity or beyond max_abs_coordinate_mm: made missing
+  uint64_t local_fills = 0;       // marker-frames from the local model
+  uint64_t global_fills = 0;      // ... from the global low-rank model
+  uint64_t hold_fills = 0;        // ... carried with the rigid motion (no model fit)
+  uint64_t solves_prepared = 0;
+  uint64_t solves_adopted = 0;
+  uint64_t solves_late = 0;       // adopted after their scheduled frame
+  uint64_t solves_not_converged = 0;
+  int current_rank = 0;
+};
+
+class Session;
+
+// A window solve, prepared by a Session and run anywhere. Owns a snapshot of
+// the window; Run() is pure computation (cost: O(iterations * W * (3M)^2)).
+class WindowSolveJob {
+ public:
+  virtual ~WindowSolveJob() = default;
+  virtual void Run() = 0;
+  virtual uint64_t adopt_at_frame() const = 0;
+};
+
+class Session {
+ public:
+  // Errors: InvalidArgument for bad options or an info with no markers.
+  static Result<std::unique_ptr<Session>> Create(const StreamInfo& info,
+                                                 const SessionOptions& options);
+  virtual ~Session() = default;
+
+  // Takes the next frame and appends to *ready every frame that can now be
+  // published (0 or 1; more only after a solve). The caller guarantees frames
+  // arrive in sequence order; a frame whose marker count disagrees with the
+  // stream is rejected with InvalidArgument and changes nothing.
+  virtual Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) = 0;
+  // End of stream: publishes every held frame (their lookahead is what exists).
+  virtual void Flush(std::vector<RepairedFrame>* ready) = 0;
+  // Forgets everything (models, window, pending frames are dropped: the caller
+  // flushes first if it wants them).
+  virtual void Reset() = 0;
+
+  // Background solves. TakeWindowSolve() returns a job when one is due (at most
+  // one outstanding at a time) and nullptr otherwise; it is cheap (a copy of
+  // the window). Hand the job back, after Run(), with AdoptWindowSolve().
+  virtual std::unique_ptr<WindowSolveJob> TakeWindowSolve() = 0;
+  virtual void AdoptWindowSolve(std::unique_ptr<WindowSolveJob> job) = 0;
+
+  virtual const SessionCounters& counters() const = 0;
+  virtual const StreamInfo& info() const = 0;
+  virtual const SessionOptions& options() const = 0;
+  virtual int pending_frames() const = 0;
+};
+
+// Runs a whole recording through a Session the way the daemon does, running
+// each window solve synchronously (deterministic). Output has the input's
+// shape; *states (optional) gets frames x markers states, *error_mm the error
+// estimates.
+struct StreamFillResult {
+  Motion motion;
+  std::vector<std::vector<MarkerState>> states;  // frames x markers
+  Eigen::MatrixXf error_mm;                      // frames x markers
+  SessionCounters counters;
+};
+Result<StreamFillResult> FillByStreaming(const Motion& input, const SessionOptions& options);
+
+}  // namespace mend::streaming
+
+#endif  // MEND_STREAMING_SESSION_H_

@@ -1,0 +1,36 @@
+find_package(GTest REQUIRED)
+
+# One GoogleTest executable per module: tests/<module>/*_test.cc.
+function(mend_module_tests module)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(${module}_tests ${sources})
+  target_link_libraries(${module}_tests PRIVATE ${ARGN} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${module}_tests PRIVATE
+    MEND_SOURCE_DIR="${MEND_SOURCE_ROOT}"
+    MEND_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  include(GoogleTest)
+  gtest_discover_tests(${module}_tests
+    WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS ${module})
+endfunction()
+
+mend_module_tests(streaming mend::streaming)
+if(TARGET mend::proto)
+  mend_module_tests(proto mend::proto mend::streaming)
+endif()
+if(TARGET mend::client)
+  mend_module_tests(client mend::client mend::proto mend::streaming)
+endif()
+if(TARGET mend::server)
+  mend_module_tests(server mend::server mend::client mend::proto mend::streaming)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/integration/CMakeLists.txt)
+  add_subdirectory(integration)
+endif()
+if(MEND_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
+  add_subdirectory(benchmarks)
+endif()
