@@ -1,0 +1,146 @@
+#include "streaming/solvers/registry.h"
+
+#include <charconv>
+#include <cmath>
+
+namespace mend::streaming::solvers {
+
+// Solver headers (each declares its factory Make<Name>Solver(const SolverParams&)).
+// Adding a solver: one #include here and one line in kEntries below.
+
+namespace {
+
+struct Entry {
+  const char* name;
+  const char* summary;
+  SolverFactory make;
+  bool rigid_by_default;
+};
+
+// The table. Baselines first, then matrix methods, then tensor methods.
+// ONE LINE PER SOLVER:
+//   {"name", "summary", &MakeXxxSolver, rigid_by_default},
+const Entry kEntries[] = {
+    {nullptr, nullptr, nullptr, false},  // sentinel, keeps the table non-empty; skipped
+};
+
+}  // namespace
+
+Status ParseSolverParam(const std::string& text, SolverParams* params) {
+  const size_t eq = text.find('=');
+  const std::string key = text.substr(0, eq);
+  if (key.empty()) return Status::InvalidArgument("solver parameter '" + text + "' has no key (want key=value)");
+  (*params)[key] = eq == std::string::npos ? std::string("1") : text.substr(eq + 1);
+  return Status::Ok();
+}
+
+std::vector<SolverInfo> ListSolvers() {
+  std::vector<SolverInfo> out;
+  for (const Entry& e : kEntries) {
+    if (e.name == nullptr) continue;
+    out.push_back({e.name, e.summary, e.rigid_by_default});
+  }
+  return out;
+}
+
+Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const SolverParams& params) {
+  const Entry* entry = nullptr;
+  std::string known;
+  for (const Entry& e : kEntries) {
+    if (e.name == nullptr) continue;
+    known += (known.empty() ? "" : ", ") + std::string(e.name);
+    if (name == e.name) entry = &e;
+  }
+  if (entry == nullptr) {
+    return Status::NotFound("unknown solver '" + name + "' (known: " + known + ")");
+  }
+  // The generic keys are handled here; the factory sees and checks the rest.
+  SolverParams own = params;
+  SolverParams generic_params;
+  for (const char* k : {"rigid", "bones", "trajectory_frames"}) {
+    if (auto it = own.find(k); it != own.end()) {
+      generic_params[k] = it->second;
+      own.erase(it);
+    }
+  }
+  bool rigid = entry->rigid_by_default;
+  bool bones = false;
+  int trajectory_frames = 0;
+  ParamReader generic(name, generic_params);
+  generic.Read("rigid", &rigid);
+  generic.Read("bones", &bones);
+  generic.Read("trajectory_frames", &trajectory_frames);
+  if (Status s = generic.Finish(); !s.ok()) return s;
+  if (trajectory_frames < 0) {
+    return Status::InvalidArgument(name + ": trajectory_frames must be >= 0 (0 = off)");
+  }
+  Result<std::unique_ptr<WindowSolver>> made = entry->make(own);
+  if (!made.ok()) return made.status();
+  std::unique_ptr<WindowSolver> solver = std::move(made.value());
+  (void)rigid;
+  (void)bones;
+  return solver;
+}
+
+// ---- ParamReader ----
+
+const std::string* ParamReader::Find(const std::string& key) {
+  used_.insert(key);
+  auto it = params_.find(key);
+  return it == params_.end() ? nullptr : &it->second;
+}
+
+void ParamReader::Read(const std::string& key, double* value) {
+  const std::string* text = Find(key);
+  if (text == nullptr) return;
+  double v = 0;
+  auto [ptr, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (ec != std::errc() || ptr != text->data() + text->size() || !std::isfinite(v)) {
+    if (error_.empty()) error_ = key + "=" + *text + " is not a finite number";
+    return;
+  }
+  *value = v;
+}
+
+void ParamReader::Read(const std::string& key, int* value) {
+  const std::string* text = Find(key);
+  if (text == nullptr) return;
+  int v = 0;
+  auto [ptr, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (ec != std::errc() || ptr != text->data() + text->size()) {
+    if (error_.empty()) error_ = key + "=" + *text + " is not an integer";
+    return;
+  }
+  *value = v;
+}
+
+void ParamReader::Read(const std::string& key, bool* value) {
+  const std::string* text = Find(key);
+  if (text == nullptr) return;
+  if (*text == "1" || *text == "true" || *text == "on" || *text == "yes") {
+    *value = true;
+  } else if (*text == "0" || *text == "false" || *text == "off" || *text == "no") {
+    *value = false;
+  } else if (error_.empty()) {
+    error_ = key + "=" + *text + " is not a boolean (0/1)";
+  }
+}
+
+void ParamReader::Read(const std::string& key, std::string* value) {
+  const std::string* text = Find(key);
+  if (text != nullptr) *value = *text;
+}
+
+Status ParamReader::Finish() const {
+  if (!error_.empty()) return Status::InvalidArgument(solver_ + ": " + error_);
+  for (const auto& [key, v] : params_) {
+    if (used_.count(key) == 0) {
+      std::string known;
+      for (const std::string& k : used_) known += (known.empty() ? "" : ", ") + k;
+      return Status::InvalidArgument(solver_ + ": unknown parameter '" + key + "' (known: " + known + ")");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace mend::streaming::solvers
