@@ -1,5 +1,6 @@
 #include "streaming/rigid.h"
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 namespace mend::streaming {

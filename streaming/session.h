@@ -70,7 +70,7 @@ struct SessionOptions {
   // (frames; training frames at distance d from t weigh exp(-d / scale)).
   int neighbours = 4;
   double temporal_scale_frames = 240.0;
-  double ridge = 1e-3;            // relative ridge on the local normal equations
+  double ridge = 1e-6;            // relative ridge on the local normal equations
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

@@ -1,0 +1,912 @@
+#include "streaming/session.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <numeric>
+#include <utility>
+
+#include "streaming/rigid.h"
+
+namespace mend::streaming {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::Vector3d;
+using Eigen::VectorXd;
+
+constexpr int kMaxTrainingFrames = 240;   // bounds the cost of one local fit
+constexpr int kMinTrainingFrames = 8;
+constexpr int kMinCoObserved = 10;        // pair statistics need this many shared frames
+constexpr int kMaxFitsPerFrame = 8;       // compute budget per frame (see deadline_missed)
+
+Vector3d Point(const VectorXd& p, int m) { return p.segment<3>(3 * m); }
+
+bool Finite3(const VectorXd& p, int m, double limit) {
+  for (int k = 0; k < 3; ++k) {
+    const double v = p(3 * m + k);
+    if (!std::isfinite(v) || std::abs(v) > limit) return false;
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------
+// What a background window solve produces.
+struct Model {
+  // Pair statistics: rankings_[m] = other markers ordered by the standard
+  // deviation of their distance to m (most rigid first).
+  std::vector<std::vector<int>> rankings;
+  MatrixXd distance_std_mm;  // markers x markers, +inf where unknown
+  // Global model (aligned frame): reference shape, mean, basis.
+  VectorXd reference;                // 3M
+  std::vector<uint8_t> reference_known;
+  VectorXd mean;                     // 3M
+  MatrixXd basis;                    // 3M x r, orthonormal columns
+  double global_rms_mm = 0;          // fit residual of the window solve on observed entries
+  bool converged = false;
+  int iterations = 0;
+};
+
+// The window snapshot a job works on.
+struct Snapshot {
+  MatrixXd positions;      // W x 3M
+  Mask observed;           // W x M
+  VectorXd reference;      // previous reference (may be empty)
+  std::vector<uint8_t> reference_known;
+  MatrixXd basis;          // warm start (may be empty)
+  VectorXd mean;
+};
+
+// Iterative Procrustes: aligns each frame's visible markers to a reference,
+// then makes the reference the mean aligned shape. Returns per-frame transforms.
+std::vector<RigidTransform> AlignWindow(const MatrixXd& x, const Mask& obs, VectorXd* reference,
+                                        std::vector<uint8_t>* known, int iterations) {
+  const int frames = static_cast<int>(x.rows());
+  const int markers = static_cast<int>(obs.cols());
+  std::vector<RigidTransform> transforms(frames);
+  if (reference->size() != 3 * markers || known->size() != static_cast<size_t>(markers) ||
+      std::count(known->begin(), known->end(), 1) < 3) {
+    // Start from the frame that sees the most markers.
+    int best = 0;
+    for (int f = 1; f < frames; ++f)
+      if (obs.row(f).count() > obs.row(best).count()) best = f;
+    *reference = x.row(best).transpose();
+    known->assign(markers, 0);
+    for (int m = 0; m < markers; ++m) (*known)[m] = obs(best, m) ? 1 : 0;
+  }
+  for (int it = 0; it < iterations; ++it) {
+    VectorXd sum = VectorXd::Zero(3 * markers);
+    std::vector<int> count(markers, 0);
+    for (int f = 0; f < frames; ++f) {
+      std::vector<int> common;
+      for (int m = 0; m < markers; ++m)
+        if (obs(f, m) && (*known)[m]) common.push_back(m);
+      if (common.size() < 3) {
+        transforms[f] = RigidTransform();
+        continue;
+      }
+      Eigen::Matrix3Xd from(3, common.size()), to(3, common.size());
+      for (size_t i = 0; i < common.size(); ++i) {
+        from.col(i) = Point(x.row(f).transpose(), common[i]);
+        to.col(i) = reference->segment<3>(3 * common[i]);
+      }
+      transforms[f] = FitRigid(from, to);
+      for (int m = 0; m < markers; ++m) {
+        if (!obs(f, m)) continue;
+        sum.segment<3>(3 * m) += transforms[f].Apply(x.block<1, 3>(f, 3 * m).transpose());
+        ++count[m];
+      }
+    }
+    for (int m = 0; m < markers; ++m) {
+      if (count[m] > 0) {
+        reference->segment<3>(3 * m) = sum.segment<3>(3 * m) / count[m];
+        (*known)[m] = 1;
+      }
+    }
+    // Keep the reference centred so its frame does not drift between solves.
+    Vector3d c = Vector3d::Zero();
+    int n = 0;
+    for (int m = 0; m < markers; ++m)
+      if ((*known)[m]) {
+        c += reference->segment<3>(3 * m);
+        ++n;
+      }
+    if (n) {
+      c /= n;
+      for (int m = 0; m < markers; ++m)
+        if ((*known)[m]) reference->segment<3>(3 * m) -= c;
+    }
+  }
+  return transforms;
+}
+
+// Warm-started soft-impute (survey Eq. 21 solved along a decreasing threshold
+// path, Alg. 2 with the shrinkage of Eq. 40) on the aligned window.
+void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic>& obs3,
+                const SessionOptions& opt, const MatrixXd& warm_basis, const VectorXd& warm_mean,
+                Model* model) {
+  const int rows = static_cast<int>(aligned.rows());
+  const int cols = static_cast<int>(aligned.cols());
+  VectorXd mean = VectorXd::Zero(cols);
+  for (int c = 0; c < cols; ++c) {
+    double s = 0;
+    int n = 0;
+    for (int r = 0; r < rows; ++r)
+      if (obs3(r, c)) {
+        s += aligned(r, c);
+        ++n;
+      }
+    mean(c) = n ? s / n : (warm_mean.size() == cols ? warm_mean(c) : 0.0);
+  }
+  MatrixXd y = aligned.rowwise() - mean.transpose();
+  // Warm start: project each row onto the previous basis using its observed entries.
+  MatrixXd x = MatrixXd::Zero(rows, cols);
+  if (warm_basis.rows() == cols && warm_basis.cols() > 0) {
+    const int r = static_cast<int>(warm_basis.cols());
+    for (int i = 0; i < rows; ++i) {
+      MatrixXd g = MatrixXd::Identity(r, r) * 1e-6;
+      VectorXd h = VectorXd::Zero(r);
+      for (int c = 0; c < cols; ++c) {
+        if (!obs3(i, c)) continue;
+        g.noalias() += warm_basis.row(c).transpose() * warm_basis.row(c);
+        h += warm_basis.row(c).transpose() * y(i, c);
+      }
+      x.row(i) = (warm_basis * g.ldlt().solve(h)).transpose();
+    }
+  }
+  double observed_norm2 = 0;
+  for (int i = 0; i < rows; ++i)
+    for (int c = 0; c < cols; ++c)
+      if (obs3(i, c)) observed_norm2 += y(i, c) * y(i, c);
+
+  Eigen::SelfAdjointEigenSolver<MatrixXd> eig;
+  MatrixXd z(rows, cols);
+  VectorXd s;
+  MatrixXd v;
+  double lambda_hi = -1, lambda_lo = -1;
+  const int iterations = std::max(1, opt.solve_max_iterations);
+  model->converged = false;
+  for (int it = 0; it < iterations; ++it) {
+    z = obs3.select(y, x);
+    eig.compute(z.transpose() * z);
+    s = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();  // ascending
+    v = eig.eigenvectors();
+    const double s1 = s(cols - 1);
+    if (!(s1 > 0)) break;
+    if (lambda_hi < 0) {
+      lambda_hi = 0.05 * s1;
+      lambda_lo = 1e-3 * s1;
+    }
+    const double t = iterations > 1 ? std::min(1.0, double(it) / (0.6 * (iterations - 1))) : 1.0;
+    const double lambda = lambda_hi * std::pow(lambda_lo / lambda_hi, t);
+    VectorXd shrink(cols);
+    for (int c = 0; c < cols; ++c) shrink(c) = s(c) > lambda ? (s(c) - lambda) / s(c) : 0.0;
+    MatrixXd next = z * (v * shrink.asDiagonal() * v.transpose());
+    const double change = (next - x).norm() / std::max(1e-9, x.norm());
+    x.swap(next);
+    model->iterations = it + 1;
+    if (t >= 1.0 && change < 1e-4) {
+      model->converged = true;
+      break;
+    }
+  }
+  // Rank: the smallest r keeping `energy_kept` of the completed window's energy.
+  z = obs3.select(y, x);
+  eig.compute(z.transpose() * z);
+  s = eig.eigenvalues().cwiseMax(0.0);
+  v = eig.eigenvectors();
+  const double total = s.sum();
+  int rank = 0;
+  double kept = 0;
+  while (rank < std::min(opt.max_rank, cols) && (total <= 0 || kept < opt.energy_kept * total)) {
+    kept += s(cols - 1 - rank);
+    ++rank;
+  }
+  rank = std::max(rank, 1);
+  model->basis.resize(cols, rank);
+  for (int k = 0; k < rank; ++k) model->basis.col(k) = v.col(cols - 1 - k);
+  model->mean = mean;
+  // Fit residual on observed entries of the rank-r reconstruction.
+  MatrixXd recon = z * model->basis * model->basis.transpose();
+  double res = 0;
+  int64_t n = 0;
+  for (int i = 0; i < rows; ++i)
+    for (int c = 0; c < cols; ++c)
+      if (obs3(i, c)) {
+        const double d = recon(i, c) - y(i, c);
+        res += d * d;
+        ++n;
+      }
+  (void)observed_norm2;
+  model->global_rms_mm = n ? std::sqrt(3.0 * res / n) : 0.0;
+}
+
+class Job final : public WindowSolveJob {
+ public:
+  Job(Snapshot snapshot, SessionOptions options, uint64_t adopt_at)
+      : snapshot_(std::move(snapshot)), options_(std::move(options)), adopt_at_(adopt_at) {}
+
+  void Run() override {
+    const MatrixXd& x = snapshot_.positions;
+    const Mask& obs = snapshot_.observed;
+    const int frames = static_cast<int>(x.rows());
+    const int markers = static_cast<int>(obs.cols());
+    auto model = std::make_shared<Model>();
+
+    // 1. Pair statistics (cost O(W M^2)).
+    model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
+    for (int a = 0; a < markers; ++a) {
+      for (int b = a + 1; b < markers; ++b) {
+        double s = 0, s2 = 0;
+        int n = 0;
+        for (int f = 0; f < frames; ++f) {
+          if (!obs(f, a) || !obs(f, b)) continue;
+          const double d = (x.block<1, 3>(f, 3 * a) - x.block<1, 3>(f, 3 * b)).norm();
+          s += d;
+          s2 += d * d;
+          ++n;
+        }
+        if (n < kMinCoObserved) continue;
+        const double mean = s / n;
+        const double sd = std::sqrt(std::max(0.0, s2 / n - mean * mean));
+        model->distance_std_mm(a, b) = model->distance_std_mm(b, a) = sd;
+      }
+    }
+    model->rankings.resize(markers);
+    for (int m = 0; m < markers; ++m) {
+      auto& r = model->rankings[m];
+      for (int o = 0; o < markers; ++o)
+        if (o != m && std::isfinite(model->distance_std_mm(m, o))) r.push_back(o);
+      std::sort(r.begin(), r.end(), [&](int p, int q) {
+        return model->distance_std_mm(m, p) < model->distance_std_mm(m, q);
+      });
+    }
+
+    // 2. Rigid normalisation and the global low-rank model.
+    model->reference = snapshot_.reference;
+    model->reference_known = snapshot_.reference_known;
+    auto transforms = AlignWindow(x, obs, &model->reference, &model->reference_known, 2);
+    MatrixXd aligned = MatrixXd::Zero(frames, 3 * markers);
+    Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic> obs3(frames, 3 * markers);
+    for (int f = 0; f < frames; ++f) {
+      int used = 0;
+      for (int m = 0; m < markers; ++m) used += (obs(f, m) && model->reference_known[m]) ? 1 : 0;
+      for (int m = 0; m < markers; ++m) {
+        const bool ok = obs(f, m) && used >= 3;
+        obs3.block<1, 3>(f, 3 * m).setConstant(ok);
+        if (ok) aligned.block<1, 3>(f, 3 * m) = transforms[f].Apply(x.block<1, 3>(f, 3 * m).transpose()).transpose();
+      }
+    }
+    SoftImpute(aligned, obs3, options_, snapshot_.basis, snapshot_.mean, model.get());
+    result_ = std::move(model);
+  }
+
+  uint64_t adopt_at_frame() const override { return adopt_at_; }
+  std::shared_ptr<const Model> result() const { return result_; }
+
+ private:
+  Snapshot snapshot_;
+  SessionOptions options_;
+  uint64_t adopt_at_;
+  std::shared_ptr<const Model> result_;
+};
+
+// ---------------------------------------------------------------------------
+// The local model of one marker: m = n1 + sum_k a_k (n_k - n1) + b nu.
+struct LocalModel {
+  std::vector<int> neighbours;
+  VectorXd coef;
+  double rms_mm = 0;
+  bool valid = false;
+};
+
+// Design rows of the local model for positions p (3 x P block).
+bool LocalDesign(const LocalModel& lm, const VectorXd& p, Eigen::Matrix<double, 3, Eigen::Dynamic>* a,
+                 Vector3d* origin) {
+  const int k = static_cast<int>(lm.neighbours.size());
+  const Vector3d n1 = Point(p, lm.neighbours[0]);
+  const int params = (k - 1) + (k >= 3 ? 1 : 0);
+  a->resize(3, params);
+  for (int i = 1; i < k; ++i) a->col(i - 1) = Point(p, lm.neighbours[i]) - n1;
+  if (k >= 3) {
+    const Vector3d e1 = a->col(0), e2 = a->col(1);
+    const double len = e1.norm();
+    if (!(len > 1e-9)) return false;
+    a->col(params - 1) = e1.cross(e2) / len;
+  }
+  *origin = n1;
+  return true;
+}
+
+Vector3d LocalPredict(const LocalModel& lm, const VectorXd& p) {
+  Eigen::Matrix<double, 3, Eigen::Dynamic> a;
+  Vector3d o;
+  if (!LocalDesign(lm, p, &a, &o)) return o;
+  return o + a * lm.coef;
+}
+
+enum class Predictor { kNone, kLocal, kGlobal, kHold };
+
+struct Track {
+  bool ever_seen = false;
+  bool in_gap = false;
+  Predictor predictor = Predictor::kNone;
+  LocalModel local;
+  Vector3d offset = Vector3d::Zero();
+  int64_t last_seen = -1;
+};
+
+struct Slot {
+  Frame in;                 // sanitised input
+  VectorXd out;             // repaired positions (after emission)
+  std::vector<MarkerState> state;
+  Eigen::VectorXf error_mm;
+  bool emitted = false;
+  bool deadline_missed = false;
+};
+
+class SessionImpl final : public Session {
+ public:
+  SessionImpl(StreamInfo info, SessionOptions options)
+      : info_(std::move(info)), opt_(std::move(options)), markers_(info_.marker_count()) {
+    Reset();
+  }
+
+  void Reset() override {
+    ring_.clear();
+    ring_base_ = 0;
+    pushed_ = 0;
+    emitted_ = 0;
+    model_.reset();
+    ready_job_.reset();
+    solve_outstanding_ = false;
+    next_solve_at_ = opt_.solve_first_frames;
+    tracks_.assign(markers_, Track());
+    basis_.resize(0, 0);
+    mean_.resize(0);
+    counters_ = SessionCounters();
+  }
+
+  Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) override {
+    if (frame.marker_count() != markers_ || frame.position_mm.size() != 3 * markers_) {
+      return Status::InvalidArgument("frame has " + std::to_string(frame.marker_count()) + " markers and " +
+                                     std::to_string(frame.position_mm.size()) + " coordinates; stream '" +
+                                     info_.stream_id + "' has " + std::to_string(markers_) + " markers");
+    }
+    if (frame.residual_mm.size() != 0 && frame.residual_mm.size() != markers_) {
+      return Status::InvalidArgument("frame has " + std::to_string(frame.residual_mm.size()) +
+                                     " residuals; expected 0 or " + std::to_string(markers_));
+    }
+    AdoptIfDue();
+    Slot slot;
+    slot.in = frame;
+    for (int m = 0; m < markers_; ++m) {
+      if (slot.in.observed[m] && !Finite3(slot.in.position_mm, m, opt_.max_abs_coordinate_mm)) {
+        slot.in.observed[m] = 0;
+        ++counters_.invalid_values;
+      }
+      if (!slot.in.observed[m]) slot.in.position_mm.segment<3>(3 * m).setZero();
+    }
+    ++counters_.frames_in;
+    TrackGlobal(slot.in);
+    ring_.push_back(std::move(slot));
+    ++pushed_;
+    while (emitted_ + opt_.lookahead_frames < pushed_) Emit(ready);
+    Trim();
+    return Status::Ok();
+  }
+
+  void Flush(std::vector<RepairedFrame>* ready) override {
+    while (emitted_ < pushed_) Emit(ready);
+    Trim();
+  }
+
+  std::unique_ptr<WindowSolveJob> TakeWindowSolve() override {
+    if (solve_outstanding_ || ready_job_ || pushed_ < next_solve_at_ || ring_.size() < 2) return nullptr;
+    Snapshot snap;
+    const int64_t first = std::max<int64_t>(ring_base_, pushed_ - opt_.window_frames);
+    const int rows = static_cast<int>(pushed_ - first);
+    snap.positions.resize(rows, 3 * markers_);
+    snap.observed.resize(rows, markers_);
+    for (int r = 0; r < rows; ++r) {
+      const Slot& s = ring_[first - ring_base_ + r];
+      snap.positions.row(r) = s.in.position_mm.transpose();
+      for (int m = 0; m < markers_; ++m) snap.observed(r, m) = s.in.observed[m] != 0;
+    }
+    if (model_) {
+      snap.reference = model_->reference;
+      snap.reference_known = model_->reference_known;
+    }
+    snap.basis = basis_;
+    snap.mean = mean_;
+    solve_outstanding_ = true;
+    next_solve_at_ = pushed_ + opt_.solve_interval_frames;
+    ++counters_.solves_prepared;
+    return std::make_unique<Job>(std::move(snap), opt_,
+                                 static_cast<uint64_t>(pushed_ + opt_.solve_adopt_delay_frames));
+  }
+
+  void AdoptWindowSolve(std::unique_ptr<WindowSolveJob> job) override {
+    if (!job) return;
+    solve_outstanding_ = false;
+    auto* j = dynamic_cast<Job*>(job.get());
+    if (!j || !j->result()) return;
+    if (static_cast<uint64_t>(pushed_) > job->adopt_at_frame()) {
+      ++counters_.solves_late;
+      Install(j->result());
+    } else {
+      ready_job_.reset(static_cast<Job*>(job.release()));
+    }
+  }
+
+  const SessionCounters& counters() const override { return counters_; }
+  const StreamInfo& info() const override { return info_; }
+  const SessionOptions& options() const override { return opt_; }
+  int pending_frames() const override { return static_cast<int>(pushed_ - emitted_); }
+
+ private:
+  Slot& At(int64_t n) { return ring_[n - ring_base_]; }
+  bool InRing(int64_t n) const { return n >= ring_base_ && n < pushed_; }
+
+  void AdoptIfDue() {
+    if (ready_job_ && static_cast<uint64_t>(pushed_) >= ready_job_->adopt_at_frame()) {
+      Install(ready_job_->result());
+      ready_job_.reset();
+    }
+  }
+
+  void Install(std::shared_ptr<const Model> model) {
+    model_ = std::move(model);
+    basis_ = model_->basis;
+    mean_ = model_->mean;
+    ++counters_.solves_adopted;
+    if (!model_->converged) ++counters_.solves_not_converged;
+    counters_.current_rank = static_cast<int>(basis_.cols());
+  }
+
+  void Trim() {
+    const int64_t keep = opt_.window_frames + opt_.lookahead_frames + 1;
+    while (static_cast<int64_t>(ring_.size()) > keep && ring_.front().emitted) {
+      ring_.pop_front();
+      ++ring_base_;
+    }
+  }
+
+  // --- global model -------------------------------------------------------
+  // Aligns the markers of p with mask `use` to the reference. False when fewer
+  // than 3 usable markers.
+  bool AlignToReference(const VectorXd& p, const std::vector<uint8_t>& use, RigidTransform* t) const {
+    if (!model_) return false;
+    std::vector<int> common;
+    for (int m = 0; m < markers_; ++m)
+      if (use[m] && model_->reference_known[m]) common.push_back(m);
+    if (common.size() < 3) return false;
+    Eigen::Matrix3Xd from(3, common.size()), to(3, common.size());
+    for (size_t i = 0; i < common.size(); ++i) {
+      from.col(i) = Point(p, common[i]);
+      to.col(i) = model_->reference.segment<3>(3 * common[i]);
+    }
+    *t = FitRigid(from, to);
+    return true;
+  }
+
+  // Coefficients of the aligned frame in the current basis from the entries in `use`.
+  bool GlobalCoefficients(const VectorXd& aligned, const std::vector<uint8_t>& use, VectorXd* w) const {
+    const int r = static_cast<int>(basis_.cols());
+    if (r == 0) return false;
+    MatrixXd g = MatrixXd::Identity(r, r) * 1e-6;
+    VectorXd h = VectorXd::Zero(r);
+    int used = 0;
+    for (int m = 0; m < markers_; ++m) {
+      if (!use[m]) continue;
+      ++used;
+      const auto b = basis_.middleRows<3>(3 * m);
+      g.noalias() += b.transpose() * b;
+      h.noalias() += b.transpose() * (aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m));
+    }
+    if (used < 3) return false;
+    *w = g.ldlt().solve(h);
+    return true;
+  }
+
+  // Per-frame subspace tracking on the observed entries (GROUSE): rotate the
+  // basis by a fraction of the geodesic angle that would absorb this frame's
+  // residual, so the model follows the motion between window solves.
+  void TrackGlobal(const Frame& f) {
+    if (!model_ || basis_.cols() == 0) return;
+    RigidTransform t;
+    if (!AlignToReference(f.position_mm, f.observed, &t)) return;
+    VectorXd aligned = VectorXd::Zero(3 * markers_);
+    for (int m = 0; m < markers_; ++m)
+      if (f.observed[m]) aligned.segment<3>(3 * m) = t.Apply(Point(f.position_mm, m));
+    VectorXd w;
+    if (!GlobalCoefficients(aligned, f.observed, &w)) return;
+    const VectorXd p = basis_ * w;
+    VectorXd r = VectorXd::Zero(3 * markers_);
+    for (int m = 0; m < markers_; ++m)
+      if (f.observed[m])
+        r.segment<3>(3 * m) = aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m) - p.segment<3>(3 * m);
+    const double rn = r.norm(), pn = p.norm(), wn = w.norm();
+    if (rn < 1e-9 || pn < 1e-9 || wn < 1e-12) return;
+    const double theta = opt_.grouse_step * std::atan(rn / pn);
+    basis_.noalias() += ((std::cos(theta) - 1.0) * p / pn + std::sin(theta) * r / rn) * (w / wn).transpose();
+    // Follow the mean slowly on observed entries.
+    const double alpha = 1.0 / std::max(1, opt_.window_frames);
+    for (int m = 0; m < markers_; ++m)
+      if (f.observed[m])
+        mean_.segment<3>(3 * m) += alpha * (aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m));
+  }
+
+  // Global prediction of marker m from positions p using the markers in `use`.
+  bool GlobalPredict(const VectorXd& p, const std::vector<uint8_t>& use, int m, Vector3d* out) const {
+    if (!model_ || basis_.cols() == 0) return false;
+    RigidTransform t;
+    if (!AlignToReference(p, use, &t)) return false;
+    VectorXd aligned = VectorXd::Zero(3 * markers_);
+    for (int k = 0; k < markers_; ++k)
+      if (use[k]) aligned.segment<3>(3 * k) = t.Apply(Point(p, k));
+    VectorXd w;
+    if (!GlobalCoefficients(aligned, use, &w)) return false;
+    const Vector3d a = mean_.segment<3>(3 * m) + basis_.middleRows<3>(3 * m) * w;
+    *out = t.ApplyInverse(a);
+    return true;
+  }
+
+  // --- local model --------------------------------------------------------
+  std::vector<int> ChooseNeighbours(int m, const std::vector<uint8_t>& visible) const {
+    std::vector<int> out;
+    if (!model_) return out;
+    for (int o : model_->rankings[m]) {
+      if (!visible[o]) continue;
+      out.push_back(o);
+      if (static_cast<int>(out.size()) >= opt_.neighbours) break;
+    }
+    return out;
+  }
+
+  // Fits the local model of m on the window, weighting frames near t.
+  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t) {
+    LocalModel lm;
+    lm.neighbours = neighbours;
+    if (neighbours.size() < 3) return lm;
+    std::vector<std::pair<int64_t, int64_t>> candidates;  // (distance, index)
+    const int64_t first = std::max<int64_t>(ring_base_, t - opt_.window_frames);
+    for (int64_t s = first; s < pushed_; ++s) {
+      const Slot& slot = At(s);
+      if (!slot.in.observed[m]) continue;
+      bool all = true;
+      for (int n : neighbours) all = all && slot.in.observed[n];
+      if (all) candidates.push_back({std::llabs(s - t), s});
+    }
+    if (static_cast<int>(candidates.size()) < kMinTrainingFrames) return lm;
+    if (static_cast<int>(candidates.size()) > kMaxTrainingFrames) {
+      std::nth_element(candidates.begin(), candidates.begin() + kMaxTrainingFrames, candidates.end());
+      candidates.resize(kMaxTrainingFrames);
+    }
+    const int params = static_cast<int>(neighbours.size());  // (K-1) + 1
+    MatrixXd g = MatrixXd::Zero(params, params);
+    VectorXd h = VectorXd::Zero(params);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> a;
+    Vector3d o;
+    double wsum = 0;
+    std::vector<double> weights(candidates.size());
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const Slot& slot = At(candidates[i].second);
+      if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
+      const double w = std::exp(-double(candidates[i].first) / opt_.temporal_scale_frames);
+      weights[i] = w;
+      const Vector3d y = Point(slot.in.position_mm, m) - o;
+      g.noalias() += w * a.transpose() * a;
+      h.noalias() += w * a.transpose() * y;
+      wsum += w;
+    }
+    if (!(wsum > 0)) return lm;
+    const double ridge = opt_.ridge * g.trace() / params;
+    g.diagonal().array() += ridge;
+    lm.coef = g.ldlt().solve(h);
+    if (!lm.coef.allFinite()) return lm;
+    double res = 0;
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const Slot& slot = At(candidates[i].second);
+      if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
+      res += weights[i] * (Point(slot.in.position_mm, m) - o - a * lm.coef).squaredNorm();
+    }
+    lm.rms_mm = std::sqrt(res / wsum);
+    lm.valid = true;
+    return lm;
+  }
+
+  // --- emission -----------------------------------------------------------
+  void Emit(std::vector<RepairedFrame>* ready) {
+    const int64_t t = emitted_;
+    Slot& slot = At(t);
+    const Frame& in = slot.in;
+    slot.out = in.position_mm;
+    slot.state.assign(markers_, MarkerState::kObserved);
+    slot.error_mm = Eigen::VectorXf::Zero(markers_);
+    int fits = 0;
+    const bool have_prev = InRing(t - 1) && At(t - 1).emitted;
+    for (int m = 0; m < markers_; ++m) {
+      Track& tr = tracks_[m];
+      if (in.observed[m]) {
+        tr.ever_seen = true;
+        tr.in_gap = false;
+        tr.predictor = Predictor::kNone;
+        tr.last_seen = t;
+        ++counters_.marker_observed;
+        continue;
+      }
+      if (!tr.ever_seen || !have_prev) {
+        // Never seen (or no history at all): nothing to go on.
+        slot.out.segment<3>(3 * m).setZero();
+        slot.state[m] = MarkerState::kUnrecoverable;
+        slot.error_mm(m) = 0;
+        ++counters_.marker_unrecoverable;
+        continue;
+      }
+      FillMarker(m, t, &fits, &slot);
+    }
+    slot.emitted = true;
+    ++emitted_;
+    ++counters_.frames_out;
+    RepairedFrame rf;
+    rf.input = in;
+    rf.position_mm = slot.out;
+    rf.state = slot.state;
+    rf.error_mm = slot.error_mm;
+    rf.deadline_missed = slot.deadline_missed;
+    ready->push_back(std::move(rf));
+  }
+
+  // The value predictor `p` gives marker m at frame n, from the positions in
+  // `pos` with markers `use` available. False when it cannot.
+  bool PredictWith(Predictor p, const LocalModel& lm, int m, const VectorXd& pos,
+                   const std::vector<uint8_t>& use, Vector3d* out) const {
+    switch (p) {
+      case Predictor::kLocal:
+        for (int n : lm.neighbours)
+          if (!use[n]) return false;
+        *out = LocalPredict(lm, pos);
+        return true;
+      case Predictor::kGlobal:
+        return GlobalPredict(pos, use, m, out);
+      default:
+        return false;
+    }
+  }
+
+  void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
+    Track& tr = tracks_[m];
+    const Frame& in = slot->in;
+    const Slot& prev = At(t - 1);
+    std::vector<uint8_t> prev_known(markers_);
+    for (int k = 0; k < markers_; ++k) prev_known[k] = prev.state[k] != MarkerState::kUnrecoverable;
+    const Vector3d prev_value = Point(prev.out, m);
+    const bool gap_start = !tr.in_gap;
+    tr.in_gap = true;
+
+    // 1. Choose the predictor for this frame.
+    Predictor choice = Predictor::kHold;
+    LocalModel candidate;
+    if (opt_.method == SessionMethod::kLocal && model_) {
+      std::vector<int> nb = ChooseNeighbours(m, in.observed);
+      if (nb.size() >= 3) {
+        const bool same = tr.predictor == Predictor::kLocal && tr.local.valid && tr.local.neighbours == nb;
+        if (same && !gap_start) {
+          choice = Predictor::kLocal;
+        } else if (*fits < kMaxFitsPerFrame) {
+          ++*fits;
+          candidate = FitLocal(m, nb, t);
+          if (candidate.valid) choice = Predictor::kLocal;
+        } else {
+          slot->deadline_missed = true;
+        }
+      }
+    }
+    if (choice == Predictor::kHold && opt_.method != SessionMethod::kHold) {
+      Vector3d probe;
+      if (GlobalPredict(in.position_mm, in.observed, m, &probe)) choice = Predictor::kGlobal;
+    }
+    const LocalModel& lm = candidate.valid ? candidate : tr.local;
+
+    // 2. Raw value and continuity anchor.
+    Vector3d raw;
+    double model_rms = 0;
+    if (choice == Predictor::kHold) {
+      raw = HoldPredict(m, t);
+      tr.offset.setZero();
+      model_rms = 10.0;
+    } else {
+      PredictWith(choice, lm, m, in.position_mm, in.observed, &raw);
+      const bool changed = choice != tr.predictor || candidate.valid || gap_start;
+      if (changed) {
+        Vector3d before;
+        if (PredictWith(choice, lm, m, prev.out, prev_known, &before)) {
+          tr.offset = prev_value - before;
+        } else {
+          tr.offset = prev_value - raw;
+        }
+      }
+      model_rms = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
+    }
+    if (candidate.valid) tr.local = std::move(candidate);
+    tr.predictor = choice;
+
+    // 3. Blend towards the marker's return if the lookahead sees it.
+    int64_t back = -1;
+    for (int64_t s = t + 1; s < pushed_; ++s)
+      if (At(s).in.observed[m]) {
+        back = s;
+        break;
+      }
+    Vector3d value;
+    if (back >= 0) {
+      const Slot& ret = At(back);
+      const Vector3d target = Point(ret.in.position_mm, m);
+      Vector3d at_return;
+      const double steps = double(back - t + 1);
+      if (choice != Predictor::kHold &&
+          PredictWith(choice, tr.local, m, ret.in.position_mm, ret.in.observed, &at_return)) {
+        const Vector3d end_offset = target - at_return;
+        tr.offset += (end_offset - tr.offset) / steps;
+        value = raw + tr.offset;
+      } else {
+        const Vector3d base = raw + tr.offset;
+        value = base + (target - base) / steps;
+        tr.offset = value - raw;
+      }
+      slot->state[m] = MarkerState::kFilled;
+      ++counters_.marker_filled;
+    } else {
+      value = raw + tr.offset;
+      slot->state[m] = MarkerState::kPredicted;
+      ++counters_.marker_predicted;
+    }
+    slot->out.segment<3>(3 * m) = value;
+
+    // 4. Error estimate: model residual, growing with the distance (s) to the
+    // nearest frame where the marker is known.
+    const double rate = info_.rate_hz > 0 ? info_.rate_hz : 120.0;
+    double d_frames = double(t - tr.last_seen);
+    if (back >= 0) d_frames = std::min(d_frames, double(back - t));
+    const double d_s = d_frames / rate;
+    double err;
+    if (choice == Predictor::kHold) {
+      err = 10.0 + 300.0 * d_s;
+      ++counters_.hold_fills;
+    } else {
+      err = std::sqrt(model_rms * model_rms) * (1.0 + 2.0 * d_s) + 1.0;
+      (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
+    }
+    slot->error_mm(m) = static_cast<float>(err);
+  }
+
+  // Last value of m carried with the rigid motion of the markers seen in both
+  // the previous and this frame.
+  Vector3d HoldPredict(int m, int64_t t) {
+    const Slot& prev = At(t - 1);
+    const Frame& cur = At(t).in;
+    std::vector<int> common;
+    for (int k = 0; k < markers_; ++k)
+      if (k != m && cur.observed[k] && (prev.in.observed[k] || prev.state[k] != MarkerState::kUnrecoverable))
+        common.push_back(k);
+    const Vector3d last = Point(prev.out, m);
+    if (common.size() < 3) return last;
+    Eigen::Matrix3Xd from(3, common.size()), to(3, common.size());
+    for (size_t i = 0; i < common.size(); ++i) {
+      from.col(i) = Point(prev.out, common[i]);
+      to.col(i) = Point(cur.position_mm, common[i]);
+    }
+    return FitRigid(from, to).Apply(last);
+  }
+
+  StreamInfo info_;
+  SessionOptions opt_;
+  int markers_;
+  std::deque<Slot> ring_;
+  int64_t ring_base_ = 0;
+  int64_t pushed_ = 0;
+  int64_t emitted_ = 0;
+  std::shared_ptr<const Model> model_;
+  MatrixXd basis_;
+  VectorXd mean_;
+  std::unique_ptr<Job> ready_job_;
+  bool solve_outstanding_ = false;
+  int64_t next_solve_at_ = 0;
+  std::vector<Track> tracks_;
+  SessionCounters counters_;
+};
+
+}  // namespace
+
+const char* SessionMethodName(SessionMethod m) {
+  switch (m) {
+    case SessionMethod::kLocal: return "local";
+    case SessionMethod::kGlobal: return "global";
+    case SessionMethod::kHold: return "hold";
+  }
+  return "unknown";
+}
+
+Result<SessionMethod> ParseSessionMethod(const std::string& name) {
+  for (auto m : {SessionMethod::kLocal, SessionMethod::kGlobal, SessionMethod::kHold})
+    if (name == SessionMethodName(m)) return m;
+  return Status::InvalidArgument("unknown session method '" + name + "' (expected local, global or hold)");
+}
+
+Status SessionOptions::Validate() const {
+  auto bad = [](const std::string& field, const std::string& why) {
+    return Status::InvalidArgument("session option " + field + " " + why);
+  };
+  if (lookahead_frames < 0) return bad("lookahead_frames", "must be >= 0");
+  if (window_frames < 16) return bad("window_frames", "must be >= 16");
+  if (lookahead_frames > window_frames) return bad("lookahead_frames", "must not exceed window_frames");
+  if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
+  if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
+  if (!(ridge >= 0)) return bad("ridge", "must be >= 0");
+  if (max_rank < 1) return bad("max_rank", "must be >= 1");
+  if (!(energy_kept > 0 && energy_kept <= 1)) return bad("energy_kept", "must be in (0, 1]");
+  if (!(grouse_step >= 0 && grouse_step <= 1)) return bad("grouse_step", "must be in [0, 1]");
+  if (solve_first_frames < 1) return bad("solve_first_frames", "must be >= 1");
+  if (solve_interval_frames < 1) return bad("solve_interval_frames", "must be >= 1");
+  if (solve_adopt_delay_frames < 0) return bad("solve_adopt_delay_frames", "must be >= 0");
+  if (solve_max_iterations < 1) return bad("solve_max_iterations", "must be >= 1");
+  if (!(max_abs_coordinate_mm > 0)) return bad("max_abs_coordinate_mm", "must be > 0");
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<Session>> Session::Create(const StreamInfo& info, const SessionOptions& options) {
+  Status s = options.Validate();
+  if (!s.ok()) return s;
+  if (info.marker_count() < 1) return Status::InvalidArgument("stream '" + info.stream_id + "' has no markers");
+  return std::unique_ptr<Session>(new SessionImpl(info, options));
+}
+
+Result<StreamFillResult> FillByStreaming(const Motion& input, const SessionOptions& options) {
+  StreamInfo info;
+  info.stream_id = "fill";
+  info.labels = input.labels;
+  info.rate_hz = input.rate_hz;
+  info.skeleton = input.skeleton;
+  auto created = Session::Create(info, options);
+  if (!created.ok()) return created.status();
+  Session& session = **created;
+  StreamFillResult result;
+  result.motion = input;
+  const int frames = input.frame_count();
+  const int markers = input.marker_count();
+  result.states.assign(frames, std::vector<MarkerState>(markers, MarkerState::kObserved));
+  result.error_mm = Eigen::MatrixXf::Zero(frames, markers);
+  std::vector<RepairedFrame> ready;
+  int64_t next_out = 0;
+  auto take = [&]() {
+    for (auto& rf : ready) {
+      const int64_t f = next_out++;
+      result.motion.position_mm.row(f) = rf.position_mm.transpose();
+      for (int m = 0; m < markers; ++m) {
+        result.motion.observed(f, m) = rf.state[m] != MarkerState::kUnrecoverable;
+        result.states[f][m] = rf.state[m];
+        result.error_mm(f, m) = rf.error_mm(m);
+      }
+    }
+    ready.clear();
+  };
+  for (int f = 0; f < frames; ++f) {
+    Status s = session.Push(input.FrameAt(f), &ready);
+    if (!s.ok()) return s;
+    take();
+    if (auto job = session.TakeWindowSolve()) {
+      job->Run();
+      session.AdoptWindowSolve(std::move(job));
+    }
+  }
+  session.Flush(&ready);
+  take();
+  result.counters = session.counters();
+  return result;
+}
+
+}  // namespace mend::streaming

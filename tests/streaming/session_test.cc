@@ -1,0 +1,246 @@
+#include "streaming/session.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "streaming/occlusion.h"
+
+namespace mend::streaming {
+namespace {
+
+// A synthetic body: `segments` rigid segments of 4 markers each, every segment
+// rotating about its own axis and the whole body travelling and turning. A
+// marker on a segment is an exact rigid function of its segment mates.
+Motion RigidBodies(int frames, int segments, double rate_hz, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 60.0);
+  Motion motion;
+  motion.rate_hz = rate_hz;
+  const int markers = 4 * segments;
+  motion.labels.resize(markers);
+  for (int m = 0; m < markers; ++m) motion.labels[m] = "M" + std::to_string(m);
+  motion.Resize(frames, markers);
+  std::vector<Eigen::Vector3d> local(markers);
+  std::vector<Eigen::Vector3d> centre(segments), axis(segments);
+  for (int s = 0; s < segments; ++s) {
+    centre[s] = Eigen::Vector3d(n(rng) * 4, n(rng) * 4, 900 + n(rng) * 4);
+    axis[s] = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+    for (int k = 0; k < 4; ++k) local[4 * s + k] = Eigen::Vector3d(n(rng), n(rng), n(rng));
+  }
+  for (int f = 0; f < frames; ++f) {
+    const double time = f / rate_hz;
+    const Eigen::Matrix3d body =
+        Eigen::AngleAxisd(0.8 * time, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d travel(600.0 * time, 200.0 * std::sin(time), 0.0);
+    for (int s = 0; s < segments; ++s) {
+      const Eigen::Matrix3d seg =
+          Eigen::AngleAxisd(0.9 * std::sin(2.0 * time + s), axis[s]).toRotationMatrix();
+      for (int k = 0; k < 4; ++k) {
+        const int m = 4 * s + k;
+        const Eigen::Vector3d p = body * (centre[s] + seg * local[m]) + travel;
+        motion.position_mm.block<1, 3>(f, 3 * m) = p.transpose();
+        motion.observed(f, m) = true;
+      }
+    }
+  }
+  return motion;
+}
+
+SessionOptions Options(int lookahead) {
+  SessionOptions o;
+  o.lookahead_frames = lookahead;
+  o.window_frames = 240;
+  return o;
+}
+
+double MaxError(const Motion& truth, const Motion& filled, int marker, int from, int to) {
+  double worst = 0;
+  for (int f = from; f < to; ++f)
+    worst = std::max(worst, (filled.position_mm.block<1, 3>(f, 3 * marker) -
+                             truth.position_mm.block<1, 3>(f, 3 * marker)).norm());
+  return worst;
+}
+
+TEST(Session, PublishesEveryFrameInOrderAfterLookahead) {
+  Motion motion = RigidBodies(100, 3, 120.0, 1);
+  auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, Options(5));
+  ASSERT_TRUE(session.ok()) << session.status().ToString();
+  std::vector<RepairedFrame> out;
+  for (int f = 0; f < 5; ++f) ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
+  EXPECT_TRUE(out.empty()) << "frame 0 must wait for frame 5";
+  ASSERT_TRUE((*session)->Push(motion.FrameAt(5), &out).ok());
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].input.sequence, 0u);
+  for (int f = 6; f < 100; ++f) ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
+  (*session)->Flush(&out);
+  ASSERT_EQ(out.size(), 100u);
+  for (int f = 0; f < 100; ++f) EXPECT_EQ(out[f].input.sequence, static_cast<uint64_t>(f));
+  EXPECT_EQ((*session)->counters().frames_out, 100u);
+}
+
+TEST(Session, ObservedValuesPassThroughBitForBit) {
+  Motion motion = RigidBodies(300, 3, 120.0, 2);
+  for (int f = 100; f < 200; ++f) motion.observed(f, 5) = false;
+  auto filled = FillByStreaming(motion, Options(10));
+  ASSERT_TRUE(filled.ok());
+  for (int f = 0; f < 300; ++f)
+    for (int m = 0; m < 12; ++m) {
+      if (!motion.observed(f, m)) continue;
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_EQ(filled->motion.position_mm(f, 3 * m + k), motion.position_mm(f, 3 * m + k));
+      }
+    }
+}
+
+TEST(Session, LocalModelRecoversMarkerOnRigidSegmentExactly) {
+  Motion truth = RigidBodies(600, 4, 120.0, 3);
+  Motion input = truth;
+  for (int f = 200; f < 440; ++f) input.observed(f, 6) = false;  // 2 s gap
+  for (int lookahead : {0, 30}) {
+    auto filled = FillByStreaming(input, Options(lookahead));
+    ASSERT_TRUE(filled.ok());
+    EXPECT_LT(MaxError(truth, filled->motion, 6, 200, 440), 1e-2) << "lookahead " << lookahead;
+    EXPECT_GT(filled->counters.local_fills, 0u);
+  }
+}
+
+TEST(Session, StatesSayFilledWhenTheReturnIsInTheLookahead) {
+  Motion truth = RigidBodies(400, 3, 120.0, 4);
+  Motion input = truth;
+  for (int f = 100; f < 160; ++f) input.observed(f, 2) = false;
+  auto filled = FillByStreaming(input, Options(20));
+  ASSERT_TRUE(filled.ok());
+  EXPECT_EQ(filled->states[120][2], MarkerState::kPredicted);  // return at 160 is 40 frames away
+  EXPECT_EQ(filled->states[150][2], MarkerState::kFilled);
+  EXPECT_EQ(filled->states[99][2], MarkerState::kObserved);
+  EXPECT_GT(filled->error_mm(150, 2), 0.0f);
+}
+
+TEST(Session, GapEndMeetsObservedTrajectoryWithoutJump) {
+  Motion truth = RigidBodies(400, 3, 120.0, 5);
+  // Soft tissue: marker 1 drifts 30 mm off its segment during the gap, so the
+  // model alone would land 30 mm off where the marker reappears.
+  Motion input = truth;
+  for (int f = 100; f < 400; ++f) truth.position_mm(f, 3 * 1) += 30.0 * std::min(1.0, (f - 100) / 80.0);
+  input.position_mm = truth.position_mm;
+  for (int f = 100; f < 180; ++f) input.observed(f, 1) = false;
+  auto filled = FillByStreaming(input, Options(30));
+  ASSERT_TRUE(filled.ok());
+  const Eigen::Vector3d last_fill = filled->motion.position_mm.block<1, 3>(179, 3).transpose();
+  const Eigen::Vector3d back = truth.position_mm.block<1, 3>(180, 3).transpose();
+  const Eigen::Vector3d step_true = back - truth.position_mm.block<1, 3>(179, 3).transpose();
+  EXPECT_LT((back - last_fill - step_true).norm(), 2.0);
+}
+
+TEST(Session, MarkerNeverSeenIsUnrecoverableAndZero) {
+  Motion motion = RigidBodies(100, 2, 120.0, 6);
+  for (int f = 0; f < 50; ++f) motion.observed(f, 3) = false;
+  auto filled = FillByStreaming(motion, Options(0));
+  ASSERT_TRUE(filled.ok());
+  EXPECT_EQ(filled->states[10][3], MarkerState::kUnrecoverable);
+  EXPECT_EQ((filled->motion.position_mm.block<1, 3>(10, 9).norm()), 0.0);
+  EXPECT_EQ(filled->states[60][3], MarkerState::kObserved);
+  EXPECT_GT(filled->counters.marker_unrecoverable, 0u);
+}
+
+TEST(Session, NanAndAbsurdValuesAreMissingAndCounted) {
+  Motion motion = RigidBodies(200, 3, 120.0, 7);
+  auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, Options(0));
+  ASSERT_TRUE(session.ok());
+  std::vector<RepairedFrame> out;
+  for (int f = 0; f < 200; ++f) {
+    Frame frame = motion.FrameAt(f);
+    if (f == 150) frame.position_mm(0) = std::numeric_limits<double>::quiet_NaN();
+    if (f == 151) frame.position_mm(4) = std::numeric_limits<double>::infinity();
+    if (f == 152) frame.position_mm(7) = 1e12;
+    ASSERT_TRUE((*session)->Push(frame, &out).ok());
+  }
+  EXPECT_EQ((*session)->counters().invalid_values, 3u);
+  ASSERT_EQ(out.size(), 200u);
+  EXPECT_NE(out[150].state[0], MarkerState::kObserved);
+  EXPECT_TRUE(out[150].position_mm.allFinite());
+  EXPECT_TRUE(out[152].position_mm.allFinite());
+}
+
+TEST(Session, FrameWithNoVisibleMarkerIsPredicted) {
+  Motion motion = RigidBodies(200, 2, 120.0, 8);
+  for (int m = 0; m < 8; ++m) motion.observed(120, m) = false;
+  auto filled = FillByStreaming(motion, Options(0));
+  ASSERT_TRUE(filled.ok());
+  for (int m = 0; m < 8; ++m) EXPECT_EQ(filled->states[120][m], MarkerState::kPredicted);
+  EXPECT_TRUE(filled->motion.position_mm.allFinite());
+}
+
+TEST(Session, RejectsFrameWithWrongMarkerCount) {
+  Motion motion = RigidBodies(10, 2, 120.0, 9);
+  auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, Options(0));
+  ASSERT_TRUE(session.ok());
+  Frame frame = motion.FrameAt(0);
+  frame.observed.pop_back();
+  std::vector<RepairedFrame> out;
+  Status s = (*session)->Push(frame, &out);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ((*session)->counters().frames_in, 0u);
+}
+
+TEST(Session, OutputIsAPureFunctionOfTheInput) {
+  Motion motion = RigidBodies(500, 4, 120.0, 10);
+  auto cut = CutOcclusions(motion.observed, 120.0, OcclusionProtocol::kBurst, 3);
+  ASSERT_TRUE(cut.ok());
+  motion.observed = *cut;
+  auto a = FillByStreaming(motion, Options(15));
+  auto b = FillByStreaming(motion, Options(15));
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->motion.position_mm, b->motion.position_mm);
+}
+
+TEST(Session, BackgroundSolveAdoptedLateIsCounted) {
+  Motion motion = RigidBodies(200, 2, 120.0, 11);
+  SessionOptions o = Options(0);
+  o.solve_first_frames = 20;
+  o.solve_adopt_delay_frames = 5;
+  auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, o);
+  ASSERT_TRUE(session.ok());
+  std::vector<RepairedFrame> out;
+  std::unique_ptr<WindowSolveJob> job;
+  for (int f = 0; f < 60; ++f) {
+    ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
+    if (!job) job = (*session)->TakeWindowSolve();
+    if (job && f == 40) {  // 20 frames after it was prepared: late
+      job->Run();
+      (*session)->AdoptWindowSolve(std::move(job));
+    }
+  }
+  EXPECT_EQ((*session)->counters().solves_late, 1u);
+  EXPECT_GE((*session)->counters().current_rank, 1);
+}
+
+TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
+  Motion truth = RigidBodies(600, 4, 120.0, 12);
+  Motion input = truth;
+  for (int f = 300; f < 330; ++f) input.observed(f, 9) = false;
+  SessionOptions o = Options(0);
+  o.method = SessionMethod::kGlobal;
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok());
+  EXPECT_GT(filled->counters.global_fills, 0u);
+  EXPECT_EQ(filled->counters.local_fills, 0u);
+  EXPECT_LT(MaxError(truth, filled->motion, 9, 300, 330), 50.0);
+}
+
+TEST(SessionOptions, ValidateNamesTheBadField) {
+  SessionOptions o;
+  o.neighbours = 1;
+  EXPECT_NE(o.Validate().message().find("neighbours"), std::string::npos);
+  o = SessionOptions();
+  o.lookahead_frames = -1;
+  EXPECT_NE(o.Validate().message().find("lookahead_frames"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mend::streaming
