@@ -64,11 +64,14 @@ Status CheckUnits(std::string_view units, std::string_view stream_id,
                   " are not supported; send positions in millimetres with units \"mm\" (or empty)");
 }
 
+// `where` is a callable building the message prefix: only called on failure,
+// so the success path allocates nothing.
+template <typename Where>
 Status CheckCount(int count, int markers, std::string_view field, std::string_view cause,
-                  const std::string& where, std::string_view* reject_cause) {
+                  const Where& where, std::string_view* reject_cause) {
   if (count == 0 || count == markers) return Status::Ok();
   return Fail(reject_cause, cause, StatusCode::kInvalidArgument,
-              where + ": " + std::to_string(count) + " " + std::string(field) + " values for " +
+              where() + ": " + std::to_string(count) + " " + std::string(field) + " values for " +
                   std::to_string(markers) + " markers (send 0 or one per marker)");
 }
 
@@ -220,14 +223,14 @@ Status FromWireFrame(const mend::v1::InputFrame& f, const IngestLimits& limits, 
 Status CheckFrameShape(std::string_view stream_id, uint64_t epoch, const streaming::Frame& frame,
                        std::string_view* reject_cause) {
   const int n = frame.marker_count();
-  const std::string where = FrameWhere(stream_id, epoch, frame.sequence);
+  auto where = [&] { return FrameWhere(stream_id, epoch, frame.sequence); };
   if (n == 0) {
     return Fail(reject_cause, reject::kObservedCount, StatusCode::kInvalidArgument,
-                where + ": no markers (observed is empty)");
+                where() + ": no markers (observed is empty)");
   }
   if (frame.position_mm.size() != 3 * n) {
     return Fail(reject_cause, reject::kPositionCount, StatusCode::kInvalidArgument,
-                where + ": " + std::to_string(frame.position_mm.size()) +
+                where() + ": " + std::to_string(frame.position_mm.size()) +
                     " position_mm values for " + std::to_string(n) + " markers (expected " +
                     std::to_string(3 * n) + ")");
   }
@@ -240,15 +243,15 @@ Status FromWireRepaired(const mend::v1::RepairedFrame& f, PublishedFrame* out,
   if (Status s = ValidateStreamId(f.stream_id(), reject_cause); !s.ok()) {
     return Status(s.code(), "repaired frame: " + s.message());
   }
-  const std::string where = "repaired " + FrameWhere(f.stream_id(), f.epoch(), f.sequence());
+  auto where = [&] { return "repaired " + FrameWhere(f.stream_id(), f.epoch(), f.sequence()); };
   const int n = f.state_size();
   if (n == 0) {
     return Fail(reject_cause, reject::kStateCount, StatusCode::kInvalidArgument,
-                where + ": no marker states");
+                where() + ": no marker states");
   }
   if (f.position_mm_size() != 3 * n) {
     return Fail(reject_cause, reject::kPositionCount, StatusCode::kInvalidArgument,
-                where + ": " + std::to_string(f.position_mm_size()) + " position_mm values for " +
+                where() + ": " + std::to_string(f.position_mm_size()) + " position_mm values for " +
                     std::to_string(n) + " markers (expected " + std::to_string(3 * n) + ")");
   }
   if (Status s = CheckCount(f.error_mm_size(), n, "error_mm", reject::kErrorCount, where,
@@ -281,7 +284,7 @@ Status FromWireRepaired(const mend::v1::RepairedFrame& f, PublishedFrame* out,
     Result<streaming::MarkerState> state = FromWire(f.state(i));
     if (!state.ok()) {
       return Fail(reject_cause, reject::kBadState, StatusCode::kInvalidArgument,
-                  where + ": marker " + std::to_string(i) + ": " + state.status().message());
+                  where() + ": marker " + std::to_string(i) + ": " + state.status().message());
     }
     r.state[static_cast<size_t>(i)] = *state;
     const bool seen = *state == streaming::MarkerState::kObserved;
@@ -393,20 +396,22 @@ Status ValidateStreamInfo(const streaming::StreamInfo& info, const IngestLimits&
   }
   for (size_t k = 0; k < info.skeleton.size(); ++k) {
     const streaming::Bone& b = info.skeleton[k];
-    const std::string bone = where + ": bone " + std::to_string(k) + " (" + std::to_string(b.a) +
-                             ", " + std::to_string(b.b) + ")";
+    auto bone = [&] {
+      return where + ": bone " + std::to_string(k) + " (" + std::to_string(b.a) + ", " +
+             std::to_string(b.b) + ")";
+    };
     if (b.a < 0 || b.a >= n || b.b < 0 || b.b >= n) {
       return Fail(reject_cause, reject::kBadSkeleton, StatusCode::kInvalidArgument,
-                  bone + " refers outside the " + std::to_string(n) +
+                  bone() + " refers outside the " + std::to_string(n) +
                       " labels (indices are 0-based into labels)");
     }
     if (b.a == b.b) {
       return Fail(reject_cause, reject::kBadSkeleton, StatusCode::kInvalidArgument,
-                  bone + " joins a marker to itself");
+                  bone() + " joins a marker to itself");
     }
     if (!(std::isfinite(b.length_mm) && b.length_mm >= 0.0)) {
       return Fail(reject_cause, reject::kBadSkeleton, StatusCode::kInvalidArgument,
-                  bone + " has length_mm " + std::to_string(b.length_mm) +
+                  bone() + " has length_mm " + std::to_string(b.length_mm) +
                       "; send a finite length >= 0 (0 = unknown)");
     }
   }
@@ -424,11 +429,13 @@ Status CheckFrameAgainst(const streaming::StreamInfo& info, const streaming::Fra
                     " labels; send a new description (with a new epoch) when the marker set "
                     "changes");
   }
-  const std::string where = "frame of stream " + Quote(info.stream_id) + " (sequence " +
-                            std::to_string(frame.sequence) + ")";
+  auto where = [&] {
+    return "frame of stream " + Quote(info.stream_id) + " (sequence " +
+           std::to_string(frame.sequence) + ")";
+  };
   if (frame.position_mm.size() != 3 * markers) {
     return Fail(reject_cause, reject::kPositionCount, StatusCode::kInvalidArgument,
-                where + ": " + std::to_string(frame.position_mm.size()) +
+                where() + ": " + std::to_string(frame.position_mm.size()) +
                     " position_mm values for " + std::to_string(markers) + " markers (expected " +
                     std::to_string(3 * markers) + ")");
   }
