@@ -3,6 +3,9 @@
 #include <charconv>
 #include <cmath>
 
+#include "streaming/solvers/rigid_normalization.h"
+#include "streaming/solvers/soft_impute.h"
+
 namespace mend::streaming::solvers {
 
 // Solver headers (each declares its factory Make<Name>Solver(const SolverParams&)).
@@ -21,6 +24,7 @@ struct Entry {
 // ONE LINE PER SOLVER:
 //   {"name", "summary", &MakeXxxSolver, rigid_by_default},
 const Entry kEntries[] = {
+    {"soft_impute", "nuclear norm, soft-impute lambda path with warm starts (Eq. 21, 40)", &MakeSoftImputeSolver, true},
     {nullptr, nullptr, nullptr, false},  // sentinel, keeps the table non-empty; skipped
 };
 
@@ -77,8 +81,8 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   Result<std::unique_ptr<WindowSolver>> made = entry->make(own);
   if (!made.ok()) return made.status();
   std::unique_ptr<WindowSolver> solver = std::move(made.value());
-  (void)rigid;
   (void)bones;
+  if (rigid) solver = std::make_unique<RigidNormalizedSolver>(std::move(solver), RigidNormalizationOptions());
   return solver;
 }
 
