@@ -1,0 +1,310 @@
+#include "server/config.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <sstream>
+
+#include "streaming/session_timing.h"
+
+namespace mend::server {
+namespace {
+
+std::string Trim(const std::string& s) {
+  size_t b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  size_t e = s.find_last_not_of(" \t\r\n");
+  return s.substr(b, e - b + 1);
+}
+
+std::string Canonical(std::string name) {
+  for (char& c : name)
+    if (c == '_') c = '-';
+  return name;
+}
+
+Status ParseInt(const std::string& name, const std::string& value, int64_t* out) {
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(value.c_str(), &end, 10);
+  if (value.empty() || *end != '\0' || errno != 0)
+    return Status::InvalidArgument(name + ": '" + value + "' is not an integer");
+  *out = v;
+  return Status::Ok();
+}
+
+Status ParseDouble(const std::string& name, const std::string& value, double* out) {
+  char* end = nullptr;
+  errno = 0;
+  double v = std::strtod(value.c_str(), &end);
+  if (value.empty() || *end != '\0' || errno != 0 || !std::isfinite(v))
+    return Status::InvalidArgument(name + ": '" + value + "' is not a number");
+  *out = v;
+  return Status::Ok();
+}
+
+struct Setting {
+  const char* name;
+  const char* help;
+  std::function<Status(const std::string& name, const std::string& value, DaemonConfig*)> set;
+  std::function<std::string(const DaemonConfig&)> show;
+};
+
+template <typename T>
+Setting IntSetting(const char* name, const char* help, T DaemonConfig::*field) {
+  return Setting{name, help,
+                 [field](const std::string& n, const std::string& v, DaemonConfig* c) {
+                   int64_t x = 0;
+                   if (Status s = ParseInt(n, v, &x); !s.ok()) return s;
+                   if (x < static_cast<int64_t>(std::numeric_limits<T>::min()) ||
+                       x > static_cast<int64_t>(std::numeric_limits<T>::max()))
+                     return Status::InvalidArgument(n + ": '" + v + "' is out of range");
+                   c->*field = static_cast<T>(x);
+                   return Status::Ok();
+                 },
+                 [field](const DaemonConfig& c) { return std::to_string(c.*field); }};
+}
+
+Setting DoubleSetting(const char* name, const char* help, double DaemonConfig::*field) {
+  return Setting{name, help,
+                 [field](const std::string& n, const std::string& v, DaemonConfig* c) {
+                   return ParseDouble(n, v, &(c->*field));
+                 },
+                 [field](const DaemonConfig& c) {
+                   std::ostringstream o;
+                   o << c.*field;
+                   return o.str();
+                 }};
+}
+
+Setting StringSetting(const char* name, const char* help, std::string DaemonConfig::*field) {
+  return Setting{name, help,
+                 [field](const std::string&, const std::string& v, DaemonConfig* c) {
+                   c->*field = v;
+                   return Status::Ok();
+                 },
+                 [field](const DaemonConfig& c) { return c.*field; }};
+}
+
+const std::vector<Setting>& Settings() {
+  static const std::vector<Setting> kSettings = {
+      StringSetting("ingest", "endpoint to bind for producers (PULL), e.g. tcp://127.0.0.1:7001",
+                    &DaemonConfig::ingest_endpoint),
+      StringSetting("publish", "endpoint to bind for subscribers (PUB), e.g. tcp://127.0.0.1:7002",
+                    &DaemonConfig::publish_endpoint),
+      StringSetting("control", "endpoint to bind for status/reset (REP), e.g. tcp://127.0.0.1:7003",
+                    &DaemonConfig::control_endpoint),
+      DoubleSetting("lookahead-ms", "frames held back before publishing, in ms (0 = causal)",
+                    &DaemonConfig::lookahead_ms),
+      DoubleSetting("window-ms", "history the models learn from, in ms", &DaemonConfig::window_ms),
+      StringSetting("method", "session method: local, global, hold", &DaemonConfig::method),
+      IntSetting("idle-timeout-ms", "end a stream that sent nothing for this long",
+                 &DaemonConfig::idle_timeout_ms),
+      IntSetting("reorder-frames", "out-of-order frames held per stream before a gap is declared",
+                 &DaemonConfig::reorder_frames),
+      IntSetting("max-message-bytes", "largest ingest message accepted (ZMQ_MAXMSGSIZE)",
+                 &DaemonConfig::max_message_bytes),
+      IntSetting("ingest-hwm", "ingest receive high-water mark (messages)", &DaemonConfig::ingest_hwm),
+      IntSetting("publish-hwm", "publish send high-water mark per subscriber (messages)",
+                 &DaemonConfig::publish_hwm),
+      IntSetting("publish-queue", "messages queued from workers to the publisher thread",
+                 &DaemonConfig::publish_queue_messages),
+      IntSetting("stream-queue", "frames queued per stream for its worker before rejecting",
+                 &DaemonConfig::stream_queue_frames),
+      IntSetting("max-streams", "most streams known at once", &DaemonConfig::max_streams),
+      IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
+      IntSetting("solve-threads", "low-priority threads running window solves",
+                 &DaemonConfig::solve_threads),
+      StringSetting("log-level", "trace, debug, info, warn, error, off", &DaemonConfig::log_level),
+      IntSetting("log-interval-ms", "a reject cause is logged at most once per interval",
+                 &DaemonConfig::log_interval_ms),
+  };
+  return kSettings;
+}
+
+bool IsEndpoint(const std::string& e) {
+  for (const char* scheme : {"tcp://", "ipc://", "inproc://"}) {
+    std::string s(scheme);
+    if (e.size() > s.size() && e.compare(0, s.size(), s) == 0) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+Status DaemonConfig::Validate() const {
+  struct Endpoint {
+    const char* name;
+    const std::string* value;
+  };
+  for (const Endpoint& e : {Endpoint{"ingest", &ingest_endpoint}, Endpoint{"publish", &publish_endpoint},
+                            Endpoint{"control", &control_endpoint}}) {
+    if (e.value->empty())
+      return Status::InvalidArgument(std::string(e.name) + ": an endpoint is required (e.g. --" +
+                                     e.name + " tcp://127.0.0.1:7001)");
+    if (!IsEndpoint(*e.value))
+      return Status::InvalidArgument(std::string(e.name) + ": '" + *e.value +
+                                     "' is not a ZeroMQ endpoint (tcp://, ipc:// or inproc://)");
+  }
+  if (ingest_endpoint == publish_endpoint || ingest_endpoint == control_endpoint ||
+      publish_endpoint == control_endpoint)
+    return Status::InvalidArgument("ingest, publish and control must be three different endpoints");
+  if (!(lookahead_ms >= 0 && lookahead_ms <= 60000))
+    return Status::InvalidArgument("lookahead-ms: must be in [0, 60000] (got " +
+                                   std::to_string(lookahead_ms) + ")");
+  if (!(window_ms > 0 && window_ms <= 600000))
+    return Status::InvalidArgument("window-ms: must be in (0, 600000] (got " +
+                                   std::to_string(window_ms) + ")");
+  if (auto m = streaming::ParseSessionMethod(method); !m.ok())
+    return Status::InvalidArgument("method: " + m.status().message());
+  if (idle_timeout_ms < 10 || idle_timeout_ms > 86400000)
+    return Status::InvalidArgument("idle-timeout-ms: must be in [10, 86400000] (got " +
+                                   std::to_string(idle_timeout_ms) + ")");
+  if (reorder_frames < 0 || reorder_frames > 1024)
+    return Status::InvalidArgument("reorder-frames: must be in [0, 1024] (got " +
+                                   std::to_string(reorder_frames) + ")");
+  if (max_message_bytes < 1024 || max_message_bytes > (int64_t(1) << 30))
+    return Status::InvalidArgument("max-message-bytes: must be in [1024, 1073741824] (got " +
+                                   std::to_string(max_message_bytes) + ")");
+  if (ingest_hwm < 1) return Status::InvalidArgument("ingest-hwm: must be >= 1");
+  if (publish_hwm < 1) return Status::InvalidArgument("publish-hwm: must be >= 1");
+  if (publish_queue_messages < 16)
+    return Status::InvalidArgument("publish-queue: must be >= 16 (got " +
+                                   std::to_string(publish_queue_messages) + ")");
+  if (stream_queue_frames < 16)
+    return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
+                                   std::to_string(stream_queue_frames) + ")");
+  if (max_streams < 1 || max_streams > 100000)
+    return Status::InvalidArgument("max-streams: must be in [1, 100000] (got " +
+                                   std::to_string(max_streams) + ")");
+  if (worker_threads < 1 || worker_threads > 256)
+    return Status::InvalidArgument("workers: must be in [1, 256] (got " +
+                                   std::to_string(worker_threads) + ")");
+  if (solve_threads < 1 || solve_threads > 256)
+    return Status::InvalidArgument("solve-threads: must be in [1, 256] (got " +
+                                   std::to_string(solve_threads) + ")");
+  static const char* kLevels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  bool level_ok = false;
+  for (const char* l : kLevels) level_ok = level_ok || log_level == l;
+  if (!level_ok)
+    return Status::InvalidArgument("log-level: '" + log_level +
+                                   "' is not one of trace, debug, info, warn, error, critical, off");
+  if (log_interval_ms < 0)
+    return Status::InvalidArgument("log-interval-ms: must be >= 0 (got " +
+                                   std::to_string(log_interval_ms) + ")");
+  return Status::Ok();
+}
+
+Result<streaming::SessionOptions> DaemonConfig::SessionOptionsForRate(double rate_hz) const {
+  streaming::SessionTiming timing;
+  timing.lookahead_ms = lookahead_ms;
+  timing.window_ms = window_ms;
+  timing.method = method;
+  return streaming::SessionOptionsFromTiming(rate_hz, timing);
+}
+
+Status SetConfigValue(const std::string& name, const std::string& value, DaemonConfig* config) {
+  const std::string canonical = Canonical(name);
+  for (const Setting& s : Settings()) {
+    if (canonical == s.name) return s.set(canonical, value, config);
+  }
+  return Status::InvalidArgument("unknown setting '" + name + "' (see mendd --help)");
+}
+
+Status ApplyConfigText(const std::string& text, const std::string& file_name, DaemonConfig* config) {
+  std::istringstream in(text);
+  std::string line;
+  int line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    line = Trim(line);
+    if (line.empty()) continue;
+    const std::string where = file_name + ":" + std::to_string(line_number) + ": ";
+    const auto eq = line.find('=');
+    if (eq == std::string::npos)
+      return Status::InvalidArgument(where + "expected 'name = value', got '" + line + "'");
+    const std::string name = Trim(line.substr(0, eq));
+    const std::string value = Trim(line.substr(eq + 1));
+    if (Canonical(name) == "config")
+      return Status::InvalidArgument(where + "a config file cannot include another");
+    if (Status s = SetConfigValue(name, value, config); !s.ok())
+      return Status::InvalidArgument(where + s.message());
+  }
+  return Status::Ok();
+}
+
+Result<ParsedArgs> ParseDaemonArgs(const std::vector<std::string>& args) {
+  ParsedArgs parsed;
+  std::vector<std::pair<std::string, std::string>> flags;
+  std::string config_file;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--help" || a == "-h") {
+      parsed.help = true;
+      continue;
+    }
+    if (a == "--version") {
+      parsed.version = true;
+      continue;
+    }
+    if (a.size() <= 2 || a.compare(0, 2, "--") != 0)
+      return Status::InvalidArgument("unexpected argument '" + a + "' (settings are --name value)");
+    std::string body = a.substr(2);
+    std::string value;
+    const auto eq = body.find('=');
+    if (eq != std::string::npos) {
+      value = body.substr(eq + 1);
+      body.resize(eq);
+    } else {
+      if (i + 1 >= args.size())
+        return Status::InvalidArgument("--" + body + ": missing value");
+      value = args[++i];
+    }
+    if (Canonical(body) == "config") {
+      config_file = value;
+    } else {
+      flags.emplace_back(body, value);
+    }
+  }
+  if (parsed.help || parsed.version) return parsed;
+  if (!config_file.empty()) {
+    std::ifstream in(config_file);
+    if (!in) return Status::NotFound("config: cannot open '" + config_file + "'");
+    std::stringstream text;
+    text << in.rdbuf();
+    if (Status s = ApplyConfigText(text.str(), config_file, &parsed.config); !s.ok()) return s;
+  }
+  for (const auto& [name, value] : flags) {
+    if (Status s = SetConfigValue(name, value, &parsed.config); !s.ok())
+      return Status::InvalidArgument("--" + s.message());
+  }
+  if (Status s = parsed.config.Validate(); !s.ok()) return s;
+  return parsed;
+}
+
+std::string DaemonUsage() {
+  std::ostringstream o;
+  o << "usage: mendd --ingest EP --publish EP --control EP [--config FILE] [--name value ...]\n\n"
+       "Repairs live motion-capture streams: ingests frames (PULL), fills missing markers,\n"
+       "republishes them (PUB, topic = stream id), answers status/reset requests (REP).\n\n"
+       "settings (flags, or 'name = value' lines in --config FILE; flags win):\n";
+  const DaemonConfig defaults;
+  for (const Setting& s : Settings()) {
+    const std::string show = s.show(defaults);
+    const std::string name = s.name;
+    o << "  --" << name << std::string(name.size() < 20 ? 20 - name.size() : 1, ' ')
+      << s.help;
+    if (!show.empty()) o << " (default " << show << ")";
+    o << "\n";
+  }
+  o << "\nexit codes: 0 after SIGINT/SIGTERM drained every stream, 1 run-time failure (e.g. an\n"
+       "endpoint cannot be bound), 2 bad configuration.\n";
+  return o.str();
+}
+
+}  // namespace mend::server

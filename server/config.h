@@ -1,0 +1,93 @@
+// DaemonConfig: every setting of mendd, from flags and an optional config file.
+//
+// Flags are `--name value` or `--name=value`. A config file (`--config FILE`)
+// holds one `name = value` per line with the same names (without the dashes;
+// `_` and `-` are interchangeable), `#` starts a comment. The file is read
+// first and flags given on the command line override it. Every value is
+// checked by Validate(), whose message names the bad setting, so a daemon with
+// a bad configuration refuses to start (mendd exits with code 2).
+//
+// Thread safety: a plain value; the daemon copies it at start.
+#ifndef MEND_SERVER_CONFIG_H_
+#define MEND_SERVER_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "streaming/session.h"
+#include "streaming/status.h"
+
+namespace mend::server {
+
+struct DaemonConfig {
+  // ZeroMQ endpoints mendd binds. Required. tcp://HOST:PORT, ipc://PATH or
+  // inproc://NAME (tests).
+  std::string ingest_endpoint;   // PULL: producers PUSH IngestMessage
+  std::string publish_endpoint;  // PUB: [stream_id, PublishMessage]
+  std::string control_endpoint;  // REP: ControlRequest / ControlReply
+
+  // Lookahead: frame t is published once frame t + L has arrived, with
+  // L = round(lookahead_ms * rate_hz / 1000) of each stream. 0 = causal.
+  double lookahead_ms = 0.0;
+  // History the session's models learn from, converted per stream like the
+  // lookahead. Default: 4 s (480 frames at 120 Hz, SessionOptions' default).
+  double window_ms = 4000.0;
+  // Session method: local (default), global, hold (see streaming/session.h).
+  std::string method = "local";
+
+  // A stream that sends nothing for this long is flushed and ended
+  // ("idle timeout"); a later frame of the same epoch resumes it.
+  int64_t idle_timeout_ms = 5000;
+  // Out-of-order frames a stream may hold while waiting for a missing
+  // sequence number; beyond that the missing ones are declared a gap.
+  int reorder_frames = 4;
+
+  // Transport limits.
+  int64_t max_message_bytes = 1 << 20;  // ZMQ_MAXMSGSIZE on ingest: larger messages are refused
+  int ingest_hwm = 10000;               // ZMQ_RCVHWM on ingest (messages)
+  int publish_hwm = 10000;              // ZMQ_SNDHWM per subscriber; beyond it PUB drops for that subscriber
+  int publish_queue_messages = 65536;   // bound of the queue from the workers to the publisher thread
+  int stream_queue_frames = 4096;       // bound of frames waiting for a stream's worker; beyond: rejected "overloaded"
+  int max_streams = 256;                // descriptions beyond this many live streams are rejected
+
+  // Threads.
+  int worker_threads = 2;  // run the per-stream sessions (one strand per stream)
+  int solve_threads = 1;   // run background window solves at low priority
+
+  // Logging.
+  std::string log_level = "info";  // trace, debug, info, warn, error, off
+  int64_t log_interval_ms = 10000; // a reject cause is logged at most once per interval per stream
+
+  // OK, or InvalidArgument naming the bad setting.
+  Status Validate() const;
+  // The session options of a stream at `rate_hz` (streaming/session_timing.h,
+  // the mapping `mend fill --method stream` uses too).
+  Result<streaming::SessionOptions> SessionOptionsForRate(double rate_hz) const;
+};
+
+// Outcome of parsing a command line.
+struct ParsedArgs {
+  DaemonConfig config;
+  bool help = false;     // --help given: print DaemonUsage() and exit 0
+  bool version = false;  // --version given
+};
+
+// Parses mendd's arguments (argv[0] excluded), reading --config FILE first.
+// Errors name the flag, the file and line, or the setting.
+Result<ParsedArgs> ParseDaemonArgs(const std::vector<std::string>& args);
+
+// Applies the `name = value` lines of `text` (the contents of `file_name`,
+// used in messages) to *config.
+Status ApplyConfigText(const std::string& text, const std::string& file_name, DaemonConfig* config);
+
+// Sets one setting by name (dashes or underscores). InvalidArgument for an
+// unknown name or a malformed value.
+Status SetConfigValue(const std::string& name, const std::string& value, DaemonConfig* config);
+
+// The usage text listing every setting with its default.
+std::string DaemonUsage();
+
+}  // namespace mend::server
+
+#endif  // MEND_SERVER_CONFIG_H_

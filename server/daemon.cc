@@ -1,0 +1,496 @@
+#include "server/daemon.h"
+
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <future>
+#include <latch>
+#include <variant>
+
+#include <boost/asio/post.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/strand.hpp>
+#include <spdlog/spdlog.h>
+
+#include "proto/codec.h"
+#include "server/clock.h"
+
+namespace mend::server {
+namespace {
+
+using WorkerStrand = boost::asio::strand<boost::asio::thread_pool::executor_type>;
+
+constexpr int kPublishLingerMs = 2000;
+constexpr int kControlMaxMessageBytes = 64 * 1024;
+
+// tcp://HOST:PORT with a HOST that is not loopback (issue: plain TCP is only
+// safe on loopback; CURVE is the way to expose mendd further).
+bool IsNonLoopbackTcp(const std::string& endpoint) {
+  const std::string tcp = "tcp://";
+  if (endpoint.compare(0, tcp.size(), tcp) != 0) return false;
+  std::string host = endpoint.substr(tcp.size());
+  const auto colon = host.rfind(':');
+  if (colon != std::string::npos) host.resize(colon);
+  return !(host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
+           host.compare(0, 4, "127.") == 0);
+}
+
+Status Bind(zmq::socket_t& socket, const char* what, const std::string& endpoint,
+            std::string* bound) {
+  try {
+    socket.bind(endpoint);
+    *bound = socket.get(zmq::sockopt::last_endpoint);
+  } catch (const zmq::error_t& e) {
+    return Status::Unavailable(std::string(what) + ": cannot bind '" + endpoint + "': " + e.what());
+  }
+  return Status::Ok();
+}
+
+std::string StreamIdOf(const mend::v1::IngestMessage& m) {
+  switch (m.body_case()) {
+    case mend::v1::IngestMessage::kDescription: return m.description().stream_id();
+    case mend::v1::IngestMessage::kFrame: return m.frame().stream_id();
+    case mend::v1::IngestMessage::kEnd: return m.end().stream_id();
+    default: return "";
+  }
+}
+
+}  // namespace
+
+struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntry> {
+  StreamEntry(Daemon* d, std::string stream_id)
+      : daemon(d),
+        id(std::move(stream_id)),
+        strand(boost::asio::make_strand(d->workers_.get_executor())),
+        metrics(std::make_shared<StreamMetrics>(id)) {}
+
+  bool Publish(OutboundMessage message) override {
+    return daemon->publisher_->Enqueue(std::move(message));
+  }
+
+  void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) override {
+    auto self = shared_from_this();
+    boost::asio::post(daemon->solvers_, [self, job = std::move(job), generation]() mutable {
+      try {
+        job->Run();
+      } catch (const std::exception& e) {
+        spdlog::error("stream '{}': window solve threw ({}); solve discarded", self->id, e.what());
+        return;
+      } catch (...) {
+        spdlog::error("stream '{}': window solve threw; solve discarded", self->id);
+        return;
+      }
+      boost::asio::post(self->strand, [self, job = std::move(job), generation]() mutable {
+        self->processor->OnSolveDone(std::move(job), generation);
+      });
+    });
+  }
+
+  // Queues `fn(processor)` on the stream's strand; false when the stream's
+  // queue is full.
+  template <typename F>
+  bool Post(int limit, F&& fn) {
+    if (queued.fetch_add(1, std::memory_order_relaxed) >= limit) {
+      queued.fetch_sub(1, std::memory_order_relaxed);
+      return false;
+    }
+    auto self = shared_from_this();
+    boost::asio::post(strand, [self, fn = std::forward<F>(fn)]() mutable {
+      self->queued.fetch_sub(1, std::memory_order_relaxed);
+      fn(*self->processor);
+    });
+    return true;
+  }
+
+  Daemon* daemon;
+  std::string id;
+  WorkerStrand strand;
+  std::shared_ptr<StreamMetrics> metrics;
+  std::unique_ptr<StreamProcessor> processor;  // used on `strand` only
+  std::atomic<int> queued{0};
+};
+
+Daemon::Daemon(DaemonConfig config, SessionFactory factory)
+    : config_(std::move(config)),
+      factory_(std::move(factory)),
+      context_(1),
+      sweep_timer_(io_),
+      workers_(static_cast<size_t>(std::max(1, config_.worker_threads))),
+      solvers_(static_cast<size_t>(std::max(1, config_.solve_threads))),
+      global_log_limiter_(config_.log_interval_ms * 1'000'000) {
+  processor_options_.reorder_frames = config_.reorder_frames;
+  processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
+  processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
+  const DaemonConfig copy = config_;
+  processor_options_.session_options = [copy](double rate_hz) {
+    return copy.SessionOptionsForRate(rate_hz);
+  };
+  // Background solves must never compete with the per-frame path: lower the
+  // priority of every solve thread (one blocking task per thread, so each
+  // thread takes exactly one).
+  const int n = std::max(1, config_.solve_threads);
+  auto latch = std::make_shared<std::latch>(n);
+  for (int i = 0; i < n; ++i) {
+    boost::asio::post(solvers_, [latch] {
+      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+      latch->arrive_and_wait();
+    });
+  }
+}
+
+Daemon::~Daemon() {
+  if (started_ && !drained_) Drain();
+}
+
+Status Daemon::Start() {
+  if (Status s = config_.Validate(); !s.ok()) return s;
+  start_steady_ns_ = SteadyNowNs();
+  zmq::socket_t publish;
+  zmq::socket_t control;
+  try {
+    ingest_ = zmq::socket_t(context_, zmq::socket_type::pull);
+    ingest_.set(zmq::sockopt::maxmsgsize, config_.max_message_bytes);
+    ingest_.set(zmq::sockopt::rcvhwm, config_.ingest_hwm);
+    ingest_.set(zmq::sockopt::linger, 0);
+    publish = zmq::socket_t(context_, zmq::socket_type::pub);
+    publish.set(zmq::sockopt::sndhwm, config_.publish_hwm);
+    publish.set(zmq::sockopt::linger, kPublishLingerMs);
+    control = zmq::socket_t(context_, zmq::socket_type::rep);
+    control.set(zmq::sockopt::maxmsgsize, int64_t{kControlMaxMessageBytes});
+    control.set(zmq::sockopt::linger, 0);
+  } catch (const zmq::error_t& e) {
+    return Status::Unavailable(std::string("cannot create sockets: ") + e.what());
+  }
+  if (Status s = Bind(ingest_, "ingest", config_.ingest_endpoint, &bound_ingest_); !s.ok()) return s;
+  if (Status s = Bind(publish, "publish", config_.publish_endpoint, &bound_publish_); !s.ok()) return s;
+  if (Status s = Bind(control, "control", config_.control_endpoint, &bound_control_); !s.ok()) return s;
+  for (const std::string* e : {&config_.ingest_endpoint, &config_.publish_endpoint,
+                               &config_.control_endpoint}) {
+    if (IsNonLoopbackTcp(*e))
+      spdlog::warn("'{}' is not a loopback address and the socket has no CURVE security: anyone "
+                   "who can reach it can send or read frames",
+                   *e);
+  }
+
+  publisher_ = std::make_unique<Publisher>(std::move(publish), config_.publish_queue_messages);
+  publisher_->Start();
+  ControlServer::Handlers handlers;
+  handlers.status = [this](const std::string& id, mend::v1::StatusReply* reply) {
+    return BuildStatus(id, reply);
+  };
+  handlers.reset = [this](const std::string& id) { return ResetStream(id); };
+  control_ = std::make_unique<ControlServer>(std::move(control), std::move(handlers));
+  control_->Start();
+  ingest_thread_ = std::thread([this] { IngestLoop(); });
+  started_ = true;
+  spdlog::info("mendd {} listening: ingest {}, publish {}, control {}", kDaemonVersion, bound_ingest_,
+               bound_publish_, bound_control_);
+  spdlog::info("config: lookahead {} ms, window {} ms, method {}, idle timeout {} ms, reorder {} "
+               "frames, max message {} bytes, {} workers, {} solve threads",
+               config_.lookahead_ms, config_.window_ms, config_.method, config_.idle_timeout_ms,
+               config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
+               config_.solve_threads);
+  return Status::Ok();
+}
+
+Status Daemon::Run(bool handle_signals, const std::function<void()>& on_ready) {
+  if (!started_) return Status::FailedPrecondition("Daemon::Run before a successful Start");
+  boost::asio::signal_set signals(io_);
+  if (handle_signals) {
+    signals.add(SIGINT);
+    signals.add(SIGTERM);
+    signals.async_wait([this](const boost::system::error_code& ec, int signal_number) {
+      if (ec) return;
+      spdlog::info("signal {} ({}): draining every stream", signal_number,
+                   signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+      io_.stop();
+    });
+  }
+  ScheduleSweep();
+  if (on_ready) on_ready();
+  io_.run();
+  signals.cancel();
+  sweep_timer_.cancel();
+  Drain();
+  return Status::Ok();
+}
+
+void Daemon::RequestStop() { io_.stop(); }
+
+void Daemon::ScheduleSweep() {
+  const int64_t period_ms = std::clamp<int64_t>(config_.idle_timeout_ms / 4, 10, 1000);
+  sweep_timer_.expires_after(std::chrono::milliseconds(period_ms));
+  sweep_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec) return;
+    std::vector<std::shared_ptr<StreamEntry>> entries;
+    {
+      std::lock_guard lock(streams_mu_);
+      for (auto& [id, e] : streams_) entries.push_back(e);
+    }
+    for (auto& e : entries) {
+      // Not bounded by the stream queue: an idle check must reach a stream
+      // whose queue is full too (it is cheap and at most one per period).
+      auto self = e;
+      boost::asio::post(e->strand, [self] { self->processor->OnIdleCheck(SteadyNowNs()); });
+    }
+    ScheduleSweep();
+  });
+}
+
+void Daemon::IngestLoop() {
+  proto::IngestLimits limits;
+  limits.max_message_bytes = static_cast<size_t>(config_.max_message_bytes);
+  proto::IngestDecoder decoder(limits);
+  proto::Ingest ingest;
+  zmq::message_t message;
+  auto drain_ready = [&](size_t budget) {
+    size_t n = 0;
+    while (n < budget) {
+      zmq::recv_result_t got;
+      try {
+        got = ingest_.recv(message, zmq::recv_flags::dontwait);
+      } catch (const zmq::error_t& e) {
+        if (e.num() == ETERM) return false;
+        spdlog::error("ingest socket: receive failed: {}", e.what());
+        return false;
+      }
+      if (!got) return false;
+      HandleIngest(message, &decoder, ingest);
+      ++n;
+    }
+    return true;  // more may be waiting
+  };
+  while (!stop_ingest_.load(std::memory_order_relaxed)) {
+    try {
+      zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0}};
+      zmq::poll(items, 1, std::chrono::milliseconds(50));
+      if (!(items[0].revents & ZMQ_POLLIN)) continue;
+    } catch (const zmq::error_t& e) {
+      if (e.num() == ETERM) return;
+      spdlog::error("ingest socket: poll failed: {}", e.what());
+      continue;
+    }
+    drain_ready(1024);
+  }
+  // Shutdown: take what the producers already delivered, then stop.
+  while (drain_ready(1 << 16)) {
+  }
+}
+
+void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder,
+                          proto::Ingest& ingest) {
+  const int64_t receive_time_ns = RealtimeNowNs();
+  const int64_t t0 = SteadyNowNs();
+  messages_in_.fetch_add(1, std::memory_order_relaxed);
+  if (message.more()) {
+    // Ingest messages are single-part: swallow the rest and count it once.
+    zmq::message_t part;
+    while (message.more()) {
+      if (!ingest_.recv(part, zmq::recv_flags::dontwait)) break;
+      message.swap(part);
+    }
+    RejectGlobal("multipart", "a multi-part message on ingest (every message is one part)", "");
+    return;
+  }
+  std::string_view cause;
+  Status status = decoder->DecodeInto(message.data(), message.size(), &ingest, &cause);
+  const int64_t decode_ns = SteadyNowNs() - t0;
+  if (!status.ok()) {
+    std::string id;
+    if (cause != proto::reject::kMalformed && cause != proto::reject::kOversized) {
+      mend::v1::IngestMessage parsed;
+      if (parsed.ParseFromArray(message.data(), static_cast<int>(message.size())))
+        id = StreamIdOf(parsed);
+    }
+    const std::string cause_name = cause.empty() ? std::string("malformed") : std::string(cause);
+    RejectGlobal(cause_name, status.message(), id);
+    return;
+  }
+  if (auto* frame = std::get_if<proto::IngestFrame>(&ingest)) {
+    auto entry = FindStream(frame->stream_id);
+    if (!entry) {
+      RejectGlobal("unknown_stream",
+                   "frame " + std::to_string(frame->frame.sequence) + " of stream '" +
+                       frame->stream_id + "' before its description",
+                   "");
+      return;
+    }
+    IngestedFrame in;
+    in.frame = std::move(frame->frame);
+    in.epoch = frame->epoch;
+    in.send_time_ns = frame->send_time_ns;
+    in.receive_time_ns = receive_time_ns;
+    in.decode_ns = decode_ns;
+    in.invalid_values = frame->invalid_values;
+    const bool queued = entry->Post(config_.stream_queue_frames, [in = std::move(in)](
+                                                                     StreamProcessor& p) mutable {
+      p.OnFrame(std::move(in), SteadyNowNs());
+    });
+    if (!queued) {
+      entry->metrics->AddReject("overloaded");
+      uint64_t suppressed = 0;
+      if (global_log_limiter_.Allow(entry->id + "/overloaded", SteadyNowNs(), &suppressed))
+        spdlog::warn("stream '{}': rejected (overloaded): {} frames queued for its worker{}", entry->id,
+                     config_.stream_queue_frames,
+                     suppressed ? fmt::format(" ({} more since the last report)", suppressed) : "");
+    }
+  } else if (auto* d = std::get_if<proto::Description>(&ingest)) {
+    auto entry = FindStream(d->info.stream_id);
+    if (!entry) entry = CreateStream(d->info.stream_id);
+    if (!entry) return;
+    IngestedDescription desc{d->info, d->epoch};
+    if (!entry->Post(config_.stream_queue_frames, [desc = std::move(desc)](StreamProcessor& p) {
+          p.OnDescription(desc, SteadyNowNs());
+        }))
+      entry->metrics->AddReject("overloaded");
+  } else if (auto* end = std::get_if<proto::EndOfStream>(&ingest)) {
+    auto entry = FindStream(end->stream_id);
+    if (!entry) {
+      RejectGlobal("unknown_stream", "end of stream '" + end->stream_id + "' before its description",
+                   "");
+      return;
+    }
+    const uint64_t epoch = end->epoch;
+    const uint64_t last = end->last_sequence;
+    if (!entry->Post(config_.stream_queue_frames, [epoch, last](StreamProcessor& p) {
+          p.OnEnd(epoch, last, SteadyNowNs());
+        }))
+      entry->metrics->AddReject("overloaded");
+  }
+}
+
+void Daemon::RejectGlobal(const std::string& cause, const std::string& detail,
+                          const std::string& stream_id) {
+  std::shared_ptr<StreamEntry> entry = stream_id.empty() ? nullptr : FindStream(stream_id);
+  if (entry) {
+    entry->metrics->AddReject(cause);
+  } else {
+    std::lock_guard lock(global_mu_);
+    ++global_rejects_[cause];
+  }
+  uint64_t suppressed = 0;
+  const std::string key = (entry ? stream_id : std::string()) + "/" + cause;
+  if (!global_log_limiter_.Allow(key, SteadyNowNs(), &suppressed)) return;
+  const std::string more =
+      suppressed ? fmt::format(" ({} more since the last report)", suppressed) : std::string();
+  if (entry) {
+    spdlog::warn("stream '{}': rejected ({}): {}{}", stream_id, cause, detail, more);
+  } else {
+    spdlog::warn("ingest: rejected ({}): {}{}", cause, detail, more);
+  }
+}
+
+std::shared_ptr<Daemon::StreamEntry> Daemon::FindStream(const std::string& id) {
+  std::lock_guard lock(streams_mu_);
+  auto it = streams_.find(id);
+  return it == streams_.end() ? nullptr : it->second;
+}
+
+std::shared_ptr<Daemon::StreamEntry> Daemon::CreateStream(const std::string& id) {
+  std::lock_guard lock(streams_mu_);
+  if (static_cast<int>(streams_.size()) >= config_.max_streams) {
+    // Make room by forgetting an ended stream with nothing queued.
+    for (auto it = streams_.begin(); it != streams_.end(); ++it) {
+      if (it->second->queued.load() == 0 &&
+          it->second->metrics->Snapshot().state == StreamState::kEnded) {
+        spdlog::info("stream '{}': forgotten to make room for '{}' (max-streams {})", it->first, id,
+                     config_.max_streams);
+        streams_.erase(it);
+        break;
+      }
+    }
+  }
+  if (static_cast<int>(streams_.size()) >= config_.max_streams) {
+    std::lock_guard glock(global_mu_);
+    ++global_rejects_["too_many_streams"];
+    uint64_t suppressed = 0;
+    if (global_log_limiter_.Allow("/too_many_streams", SteadyNowNs(), &suppressed))
+      spdlog::warn("ingest: rejected (too_many_streams): description of '{}' with {} streams live", id,
+                   streams_.size());
+    return nullptr;
+  }
+  auto entry = std::make_shared<StreamEntry>(this, id);
+  entry->processor =
+      std::make_unique<StreamProcessor>(id, processor_options_, factory_, entry.get(), entry->metrics);
+  streams_.emplace(id, entry);
+  return entry;
+}
+
+void Daemon::Drain() {
+  if (drained_) return;
+  drained_ = true;
+  stop_ingest_.store(true);
+  if (ingest_thread_.joinable()) ingest_thread_.join();
+  if (control_) control_->Stop();
+  solvers_.stop();
+  solvers_.join();
+  std::vector<std::shared_ptr<StreamEntry>> entries;
+  {
+    std::lock_guard lock(streams_mu_);
+    for (auto& [id, e] : streams_) entries.push_back(e);
+  }
+  for (auto& e : entries) {
+    auto self = e;
+    boost::asio::post(e->strand, [self] { self->processor->OnShutdown(SteadyNowNs()); });
+  }
+  workers_.join();
+  if (publisher_) publisher_->Stop();
+  uint64_t in = 0, out = 0;
+  for (auto& e : entries) {
+    const auto s = e->metrics->Snapshot();
+    in += s.frames_in;
+    out += s.frames_out;
+  }
+  spdlog::info("mendd stopped: {} streams, {} frames in, {} frames out, {} messages sent",
+               entries.size(), in, out, publisher_ ? publisher_->messages_sent() : 0);
+  try {
+    ingest_.close();
+  } catch (const zmq::error_t&) {
+  }
+  control_.reset();
+  publisher_.reset();  // closes PUB; lingers so subscribers get the tail
+}
+
+Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* reply) {
+  std::vector<std::shared_ptr<StreamEntry>> entries;
+  {
+    std::lock_guard lock(streams_mu_);
+    if (stream_id.empty()) {
+      for (auto& [id, e] : streams_) entries.push_back(e);
+    } else {
+      auto it = streams_.find(stream_id);
+      if (it == streams_.end()) return Status::NotFound("no stream '" + stream_id + "'");
+      entries.push_back(it->second);
+    }
+  }
+  reply->set_version(kDaemonVersion);
+  reply->set_uptime_ns(SteadyNowNs() - start_steady_ns_);
+  reply->set_messages_in(messages_in_.load());
+  reply->set_frames_dropped_slow_subscribers(0);  // ZeroMQ PUB drops without telling (publisher.h)
+  for (auto& e : entries) ToWire(e->metrics->Snapshot(), reply->add_streams());
+  std::lock_guard lock(global_mu_);
+  for (const auto& [cause, count] : global_rejects_) {
+    auto* r = reply->add_rejects();
+    r->set_cause(cause);
+    r->set_count(count);
+  }
+  return Status::Ok();
+}
+
+Result<uint64_t> Daemon::ResetStream(const std::string& stream_id) {
+  auto entry = FindStream(stream_id);
+  if (!entry) return Status::NotFound("no stream '" + stream_id + "'");
+  auto promise = std::make_shared<std::promise<uint64_t>>();
+  auto future = promise->get_future();
+  auto self = entry;
+  boost::asio::post(entry->strand, [self, promise] {
+    promise->set_value(self->processor->OnReset(SteadyNowNs()));
+  });
+  if (future.wait_for(std::chrono::seconds(5)) != std::future_status::ready)
+    return Status::Unavailable("stream '" + stream_id + "' did not answer the reset within 5 s");
+  return future.get();
+}
+
+}  // namespace mend::server

@@ -1,0 +1,123 @@
+// Daemon: mendd's wiring. One object owns the ZeroMQ context and sockets, the
+// Asio io_context with its signal_set (SIGINT, SIGTERM) and the idle sweep
+// timer, and every thread:
+//
+//   ingest thread   reads the PULL socket, decodes each IngestMessage once
+//                   (proto/codec.h), routes it to its stream's strand; counts
+//                   what cannot be routed (malformed bytes, unknown streams)
+//   worker pool     `workers` threads; each stream has its own strand on it,
+//                   so a stream's messages run in order, one at a time, and a
+//                   slow stream occupies one thread while the others go on.
+//                   The strand runs the stream's StreamProcessor
+//   solve pool      `solve_threads` low-priority (nice 10) threads running
+//                   window solves; results are adopted back on the strand
+//   publisher       the only user of the PUB socket (publisher.h)
+//   control thread  the REP socket (control_server.h)
+//   Run()'s caller  the io_context: signals and the idle sweep
+//
+// Bounded everywhere: ingest RCVHWM, a per-stream queue of frames waiting for
+// the strand (beyond it: rejected "overloaded"), the publisher queue (beyond:
+// "publish_overflow"), PUB SNDHWM per subscriber, ZMQ_MAXMSGSIZE on ingest
+// (a peer sending more is disconnected by ZeroMQ; it reconnects by itself).
+//
+// Shutdown (signal or RequestStop): the ingest thread reads what is already
+// queued and stops; background solves are abandoned; every stream is drained
+// (held frames published, StreamEnded "shutdown"); the publisher sends all it
+// has; the PUB socket lingers up to 2 s so subscribers get the tail.
+//
+// Thread safety: Start and Run from one thread; RequestStop from any.
+#ifndef MEND_SERVER_DAEMON_H_
+#define MEND_SERVER_DAEMON_H_
+
+#include <atomic>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <zmq.hpp>
+
+#include "proto/codec.h"
+#include "server/config.h"
+#include "server/control_server.h"
+#include "server/publisher.h"
+#include "server/stream_processor.h"
+#include "streaming/status.h"
+
+namespace mend::server {
+
+inline constexpr const char* kDaemonVersion = "0.1.0";
+
+class Daemon {
+ public:
+  explicit Daemon(DaemonConfig config, SessionFactory factory = DefaultSessionFactory());
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Binds the three endpoints and starts the threads. Unavailable naming the
+  // endpoint when one cannot be bound. Endpoints with port `*` get a free
+  // port; bound_*() tell which.
+  Status Start();
+  // Runs until SIGINT/SIGTERM (when handle_signals) or RequestStop(), then
+  // drains every stream and stops all threads. `on_ready` runs once the
+  // signal handlers are installed (mendd writes its --ready-file there).
+  Status Run(bool handle_signals = true, const std::function<void()>& on_ready = {});
+  void RequestStop();
+
+  const std::string& bound_ingest() const { return bound_ingest_; }
+  const std::string& bound_publish() const { return bound_publish_; }
+  const std::string& bound_control() const { return bound_control_; }
+
+ private:
+  struct StreamEntry;
+  friend struct StreamEntry;
+
+  void IngestLoop();
+  void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest);
+  void RejectGlobal(const std::string& cause, const std::string& detail, const std::string& stream_id);
+  std::shared_ptr<StreamEntry> FindStream(const std::string& id);
+  std::shared_ptr<StreamEntry> CreateStream(const std::string& id);
+  void ScheduleSweep();
+  void Drain();
+  Status BuildStatus(const std::string& stream_id, mend::v1::StatusReply* reply);
+  Result<uint64_t> ResetStream(const std::string& stream_id);
+
+  DaemonConfig config_;
+  SessionFactory factory_;
+  StreamProcessorOptions processor_options_;
+  int64_t start_steady_ns_ = 0;
+
+  zmq::context_t context_;
+  zmq::socket_t ingest_;
+  std::unique_ptr<Publisher> publisher_;
+  std::unique_ptr<ControlServer> control_;
+  std::string bound_ingest_, bound_publish_, bound_control_;
+
+  boost::asio::io_context io_;
+  boost::asio::steady_timer sweep_timer_;
+  boost::asio::thread_pool workers_;
+  boost::asio::thread_pool solvers_;
+
+  std::thread ingest_thread_;
+  std::atomic<bool> stop_ingest_{false};
+  bool started_ = false;
+  bool drained_ = false;
+
+  std::mutex streams_mu_;
+  std::map<std::string, std::shared_ptr<StreamEntry>> streams_;
+
+  std::mutex global_mu_;
+  std::map<std::string, uint64_t> global_rejects_;
+  std::atomic<uint64_t> messages_in_{0};
+  RateLimiter global_log_limiter_;  // ingest thread only
+};
+
+}  // namespace mend::server
+
+#endif  // MEND_SERVER_DAEMON_H_

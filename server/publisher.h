@@ -1,0 +1,74 @@
+// Publisher: the one thread that owns mendd's PUB socket (ZeroMQ sockets are
+// not thread safe). Workers Enqueue() OutboundMessages from any thread; the
+// publisher encodes each (proto/codec.h), stamps publish_time_ns just before
+// encoding, sends [topic = stream_id, PublishMessage] without ever blocking,
+// and records frames out and the added latency (publish - receive) in the
+// stream's metrics.
+//
+// Bounds: the queue holds at most `queue_capacity` messages; Enqueue returns
+// false beyond that (the caller counts "publish_overflow"). The socket's
+// ZMQ_SNDHWM bounds what is buffered per subscriber; past it, ZeroMQ's PUB
+// drops that subscriber's messages without telling the sender (a subscriber
+// detects it by comparing what it received with StreamEnded.frames_published).
+//
+// Thread safety: Enqueue, queued() and counters are safe from any thread;
+// Start/Stop from the owner only.
+#ifndef MEND_SERVER_PUBLISHER_H_
+#define MEND_SERVER_PUBLISHER_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <zmq.hpp>
+
+#include "server/outbound.h"
+
+namespace mend::server {
+
+class Publisher {
+ public:
+  // Takes a bound PUB socket.
+  Publisher(zmq::socket_t socket, int queue_capacity);
+  ~Publisher();
+  Publisher(const Publisher&) = delete;
+  Publisher& operator=(const Publisher&) = delete;
+
+  void Start();
+  // Sends everything queued, then stops the thread. Idempotent.
+  void Stop();
+
+  bool Enqueue(OutboundMessage message);
+
+  uint64_t messages_sent() const { return sent_.load(std::memory_order_relaxed); }
+  uint64_t send_errors() const { return send_errors_.load(std::memory_order_relaxed); }
+  uint64_t encode_errors() const { return encode_errors_.load(std::memory_order_relaxed); }
+
+ private:
+  void Loop();
+  void SendOne(OutboundMessage& message);
+
+  zmq::socket_t socket_;
+  const size_t capacity_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<OutboundMessage> queue_;
+  bool stopping_ = false;
+  bool waiting_ = false;  // the thread sleeps on cv_: Enqueue must notify
+  std::thread thread_;
+  std::string payload_;
+  std::atomic<uint64_t> sent_{0};
+  std::atomic<uint64_t> send_errors_{0};
+  std::atomic<uint64_t> encode_errors_{0};
+  // encode_ns of the previous frame, per stream (written into the next frame;
+  // see mend.v1.Timing.encode_ns).
+  std::vector<std::pair<std::string, int64_t>> last_encode_ns_;
+};
+
+}  // namespace mend::server
+
+#endif  // MEND_SERVER_PUBLISHER_H_

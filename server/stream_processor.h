@@ -1,0 +1,170 @@
+// StreamProcessor: everything mendd does for one stream, without sockets or
+// threads: the epoch state machine, the reorder/duplicate checks, the session,
+// the safety net that makes "every accepted frame is published exactly once,
+// in order" hold even when the session misbehaves, and the statistics.
+//
+// Lifecycle per stream id:
+//   description (new id)        -> start epoch E: new session, publish the description
+//   description, same E, same layout, active -> nothing (producers repeat it)
+//   description, same E, other layout        -> rejected "description_changed"
+//   description, new epoch      -> flush E (publish held frames), publish
+//                                  StreamEnded("new epoch"), start the new epoch
+//   frame of E                  -> checked (epoch, marker count), sequenced
+//                                  (sequencer.h), pushed to the session; what
+//                                  the session releases is published
+//   end of E                    -> flush, StreamEnded("end of stream"); later
+//                                  frames of E are rejected "after_end" until
+//                                  a description restarts the stream
+//   idle (OnIdleCheck)          -> flush, StreamEnded("idle timeout"); a later
+//                                  frame of E resumes with a fresh session
+//   shutdown                    -> flush, StreamEnded("shutdown")
+// Rejections are counted per cause in the metrics (stream_metrics.h lists
+// the causes) and logged at most once per log interval per cause.
+//
+// Safety net: every frame handed to the session is also kept here until the
+// session releases it. If the session throws, or releases frames out of
+// order, or a frame of the wrong shape, the frames it owed are published
+// unrepaired (observed values kept, missing markers unrecoverable,
+// deadline_missed set), counted as "session_error", and the session is
+// replaced by a fresh one.
+//
+// Window solves: after each push the processor takes the session's due
+// window solve, if any, and hands it to the sink (which runs it elsewhere and
+// calls OnSolveDone on this processor's thread). A solve returning after its
+// session was replaced is discarded.
+//
+// Thread safety: none; one strand owns a processor. The metrics object is
+// shared and thread safe. The sink is called on the owning strand.
+#ifndef MEND_SERVER_STREAM_PROCESSOR_H_
+#define MEND_SERVER_STREAM_PROCESSOR_H_
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "server/ingested_frame.h"
+#include "server/outbound.h"
+#include "server/rate_limiter.h"
+#include "server/sequencer.h"
+#include "server/stream_metrics.h"
+#include "streaming/motion.h"
+#include "streaming/session.h"
+#include "streaming/status.h"
+
+namespace mend::server {
+
+// Where a processor's output goes.
+class StreamSink {
+ public:
+  virtual ~StreamSink() = default;
+  // Queues a message for the publisher; false when the queue is full (the
+  // message is dropped and the processor counts it). Never blocks.
+  virtual bool Publish(OutboundMessage message) = 0;
+  // Runs `job` off this thread, then calls OnSolveDone(job, generation) on
+  // the processor's strand.
+  virtual void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) = 0;
+};
+
+using SessionFactory = std::function<Result<std::unique_ptr<streaming::Session>>(
+    const streaming::StreamInfo&, const streaming::SessionOptions&)>;
+
+// The real engine: streaming::Session::Create.
+SessionFactory DefaultSessionFactory();
+
+struct StreamProcessorOptions {
+  int reorder_frames = 4;
+  int64_t idle_timeout_ns = 5'000'000'000;
+  int64_t log_interval_ns = 10'000'000'000;
+  // Session options for a stream of this rate (DaemonConfig::SessionOptionsForRate).
+  std::function<Result<streaming::SessionOptions>(double rate_hz)> session_options;
+};
+
+struct IngestedDescription {
+  streaming::StreamInfo info;
+  uint64_t epoch = 0;
+};
+
+class StreamProcessor {
+ public:
+  StreamProcessor(std::string stream_id, StreamProcessorOptions options, SessionFactory factory,
+                  StreamSink* sink, std::shared_ptr<StreamMetrics> metrics);
+  ~StreamProcessor();
+  StreamProcessor(const StreamProcessor&) = delete;
+  StreamProcessor& operator=(const StreamProcessor&) = delete;
+
+  // `now_ns` is a monotonic clock (idle timeouts and log intervals).
+  void OnDescription(const IngestedDescription& description, int64_t now_ns);
+  void OnFrame(IngestedFrame frame, int64_t now_ns);
+  void OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_ns);
+  void OnIdleCheck(int64_t now_ns);
+  // Publishes held frames and restarts the session (fresh model); returns
+  // the number of frames flushed.
+  uint64_t OnReset(int64_t now_ns);
+  void OnShutdown(int64_t now_ns);
+  void OnSolveDone(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation);
+
+  const std::string& stream_id() const { return stream_id_; }
+  StreamState state() const { return state_; }
+  bool has_description() const { return info_ != nullptr; }
+  uint64_t epoch() const { return epoch_; }
+  const std::shared_ptr<StreamMetrics>& metrics() const { return metrics_; }
+
+ private:
+  struct Deltas;  // statistics gathered during one call, applied under one lock
+
+  bool StartEpoch(const IngestedDescription& d, int64_t now_ns, Deltas* deltas);
+  bool StartSession(int64_t now_ns, Deltas* deltas);
+  void RetireSession();  // drops the session, keeping its counters in the totals
+  void PublishDescription();
+  // Flushes the sequencer and the session and publishes StreamEnded(reason).
+  void EndEpoch(const std::string& reason, int64_t now_ns, Deltas* deltas,
+                const uint64_t* last_sequence = nullptr);
+  // Pushes released frames into the session and publishes what comes out.
+  void Feed(std::vector<IngestedFrame>* released, int64_t now_ns, Deltas* deltas);
+  void FeedOne(IngestedFrame frame, int64_t now_ns, Deltas* deltas);
+  void FlushSession(int64_t now_ns, Deltas* deltas);
+  void Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns, int64_t now_ns,
+            Deltas* deltas);
+  void PublishFrame(streaming::RepairedFrame frame, const IngestedFrame& source, int64_t fill_ns,
+                    Deltas* deltas);
+  void PublishRaw(const IngestedFrame& source, Deltas* deltas);
+  // The session failed: publish what it owed raw, and replace it.
+  void SessionFailed(const std::string& what, int64_t now_ns, Deltas* deltas);
+  void Reject(const std::string& cause, const std::string& detail, int64_t now_ns, Deltas* deltas);
+  void TakeSolve();
+  void Apply(Deltas* deltas);
+
+  std::string stream_id_;
+  StreamProcessorOptions options_;
+  SessionFactory factory_;
+  StreamSink* sink_;
+  std::shared_ptr<StreamMetrics> metrics_;
+
+  std::shared_ptr<const streaming::StreamInfo> info_;
+  streaming::SessionOptions session_options_;
+  uint64_t epoch_ = 0;
+  StreamState state_ = StreamState::kEnded;
+  std::unique_ptr<streaming::Session> session_;
+  uint64_t generation_ = 0;  // incremented per session created
+  Sequencer sequencer_;
+  std::deque<IngestedFrame> in_session_;  // pushed to the session, not yet released
+  std::vector<IngestedFrame> released_;   // scratch
+  std::vector<streaming::RepairedFrame> ready_;  // scratch
+  uint64_t frames_published_epoch_ = 0;
+  bool have_last_capture_ = false;
+  int64_t last_capture_time_ns_ = 0;
+  int64_t last_activity_ns_ = 0;
+  // Session counters of replaced sessions, so totals survive a restart.
+  uint64_t solves_before_ = 0;
+  uint64_t solves_late_before_ = 0;
+  uint64_t invalid_before_ = 0;
+  uint64_t decoder_invalid_ = 0;
+  RateLimiter log_limiter_;
+};
+
+}  // namespace mend::server
+
+#endif  // MEND_SERVER_STREAM_PROCESSOR_H_
