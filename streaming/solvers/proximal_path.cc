@@ -52,7 +52,11 @@ ProximalPathResult RunProximalPath(const Eigen::MatrixXd& x, const Mask& observe
   const double lambda_first = warm ? std::min(sigma1, lambda_last * o.warm_path_ratio) : sigma1;
   const int steps = warm ? std::max(1, std::min(o.path_steps, 3)) : o.path_steps;
 
-  Eigen::MatrixXd model = filled;  // Z
+  Eigen::MatrixXd model = filled;  // Z_k
+  Eigen::MatrixXd previous = filled;  // Z_{k-1}
+  Eigen::MatrixXd point = filled;  // where the last prox was taken (extrapolated model)
+  double momentum_t = 1.0;
+  const Eigen::MatrixXd unobserved = Eigen::MatrixXd::Ones(rows, x.cols()) - w;
   Eigen::VectorXd singular_values = s0;
   int total = 0;
   for (int step = 0; step < steps; ++step) {
@@ -76,9 +80,24 @@ ProximalPathResult RunProximalPath(const Eigen::MatrixXd& x, const Mask& observe
       // Relative to the centred data, not the model (which is 0 at the top of the path).
       const double denom = std::max(centred.norm(), 1e-300);
       const double change = (next - model).norm() / denom;
+      double beta = 0.0;
+      if (o.accelerate) {
+        // Nesterov extrapolation with gradient-based adaptive restart
+        // (O'Donoghue & Candes 2015): restart when the step turns back on itself.
+        const double direction = ((point - next).cwiseProduct(next - model)).sum();
+        if (direction > 0) {
+          momentum_t = 1.0;
+        } else {
+          const double t_next = 0.5 * (1.0 + std::sqrt(1.0 + 4.0 * momentum_t * momentum_t));
+          beta = (momentum_t - 1.0) / t_next;
+          momentum_t = t_next;
+        }
+      }
+      previous = std::move(model);
       model = std::move(next);
-      // Fill the gaps with the model, keep the observations.
-      filled = w.cwiseProduct(x) + (Eigen::MatrixXd::Ones(rows, x.cols()) - w).cwiseProduct(model);
+      point = beta > 0 ? Eigen::MatrixXd(model + beta * (model - previous)) : model;
+      // Fill the gaps with the (extrapolated) model, keep the observations.
+      filled = w.cwiseProduct(x) + unobserved.cwiseProduct(point);
       ++total;
       r.rank = rank;
       r.final_change = change;
@@ -88,7 +107,7 @@ ProximalPathResult RunProximalPath(const Eigen::MatrixXd& x, const Mask& observe
         r.iterations = total;
         r.completed = filled;
         r.mean = mu;
-        return r;
+        return r;  // the caller falls back
       }
       if (change < o.tolerance) {
         step_converged = true;
@@ -103,7 +122,8 @@ ProximalPathResult RunProximalPath(const Eigen::MatrixXd& x, const Mask& observe
     }
   }
   r.iterations = total;
-  r.completed = filled;
+  // The output fills the gaps with the model itself, not an extrapolated point.
+  r.completed = w.cwiseProduct(x) + unobserved.cwiseProduct(model);
   r.mean = mu;
   return r;
 }

@@ -3,8 +3,10 @@
 #include <charconv>
 #include <cmath>
 
+#include "streaming/solvers/local_low_rank.h"
 #include "streaming/solvers/rigid_normalization.h"
 #include "streaming/solvers/soft_impute.h"
+#include "streaming/solvers/svt.h"
 
 namespace mend::streaming::solvers {
 
@@ -25,6 +27,8 @@ struct Entry {
 //   {"name", "summary", &MakeXxxSolver, rigid_by_default},
 const Entry kEntries[] = {
     {"soft_impute", "nuclear norm, soft-impute lambda path with warm starts (Eq. 21, 40)", &MakeSoftImputeSolver, true},
+    {"svt", "nuclear norm by singular value thresholding, Cai-Candes-Shen (Eq. 21, Alg. 2)", &MakeSvtSolver, true},
+    {"local_low_rank", "per-body-part weighted soft-impute, locally aligned (Eqs. 21, 24-25)", &MakeLocalLowRankSolver, false},
     {nullptr, nullptr, nullptr, false},  // sentinel, keeps the table non-empty; skipped
 };
 
@@ -61,7 +65,8 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   // The generic keys are handled here; the factory sees and checks the rest.
   SolverParams own = params;
   SolverParams generic_params;
-  for (const char* k : {"rigid", "bones", "trajectory_frames"}) {
+  for (const char* k : {"rigid", "rigid_passes", "rigid_weighted", "rigid_weight_floor_mm", "rigid_gappy_weight", "bones",
+                        "trajectory_frames"}) {
     if (auto it = own.find(k); it != own.end()) {
       generic_params[k] = it->second;
       own.erase(it);
@@ -72,9 +77,15 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   int trajectory_frames = 0;
   ParamReader generic(name, generic_params);
   generic.Read("rigid", &rigid);
+  RigidNormalizationOptions rigid_options;
+  generic.Read("rigid_passes", &rigid_options.passes);
+  generic.Read("rigid_weighted", &rigid_options.weighted);
+  generic.Read("rigid_weight_floor_mm", &rigid_options.weight_floor_mm);
+  generic.Read("rigid_gappy_weight", &rigid_options.gappy_weight);
   generic.Read("bones", &bones);
   generic.Read("trajectory_frames", &trajectory_frames);
   if (Status s = generic.Finish(); !s.ok()) return s;
+  if (Status s = rigid_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (trajectory_frames < 0) {
     return Status::InvalidArgument(name + ": trajectory_frames must be >= 0 (0 = off)");
   }
@@ -82,7 +93,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   if (!made.ok()) return made.status();
   std::unique_ptr<WindowSolver> solver = std::move(made.value());
   (void)bones;
-  if (rigid) solver = std::make_unique<RigidNormalizedSolver>(std::move(solver), RigidNormalizationOptions());
+  if (rigid) solver = std::make_unique<RigidNormalizedSolver>(std::move(solver), rigid_options);
   return solver;
 }
 

@@ -8,6 +8,7 @@ namespace mend::streaming::solvers {
 Status RigidNormalizationOptions::Validate() const {
   if (passes < 1) return Status::InvalidArgument("rigid passes must be >= 1");
   if (!(weight_floor_mm > 0)) return Status::InvalidArgument("rigid weight_floor_mm must be > 0");
+  if (!(gappy_weight >= 0) || gappy_weight > 1) return Status::InvalidArgument("rigid gappy_weight must be in [0, 1]");
   return Status::Ok();
 }
 
@@ -36,12 +37,28 @@ Eigen::MatrixXd TransformWindow(const Eigen::MatrixXd& x, const std::vector<Rigi
   return out;
 }
 
-RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const RigidNormalizationOptions& o) {
+RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const RigidNormalizationOptions& o,
+                           const Eigen::VectorXd& prior_weights) {
   const int frames = static_cast<int>(x.rows());
   const int markers = static_cast<int>(observed.cols());
   RigidAlignment a;
   a.frame_to_reference.assign(frames, RigidTransform());
-  a.weights = Eigen::VectorXd::Ones(markers);
+  Eigen::VectorXd prior =
+      prior_weights.size() == markers ? prior_weights : Eigen::VectorXd(Eigen::VectorXd::Ones(markers));
+  {
+    // Markers with gaps would make the fit depend on which markers a frame
+    // shows; when enough markers are seen throughout, align on those.
+    int complete = 0;
+    for (int m = 0; m < markers; ++m) {
+      if (prior(m) > 0 && observed.col(m).count() == frames) ++complete;
+    }
+    if (complete >= 3) {
+      for (int m = 0; m < markers; ++m) {
+        if (observed.col(m).count() < frames) prior(m) *= o.gappy_weight;
+      }
+    }
+  }
+  a.weights = prior;
   if (frames == 0 || markers == 0) {
     a.reference = Eigen::Matrix3Xd::Zero(3, markers);
     return a;
@@ -70,7 +87,7 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
         if (!observed(f, m)) continue;
         from.col(k) = x.block(f, 3 * m, 1, 3).transpose();
         to.col(k) = a.reference.col(m);
-        w(k) = o.weighted ? a.weights(m) : 1.0;
+        w(k) = o.weighted ? a.weights(m) : prior(m);
         ++k;
       }
       a.frame_to_reference[f] = FitRigid(from, to, w);
@@ -99,7 +116,7 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
       double wsum = 0;
       for (int m = 0; m < markers; ++m) {
         if (!observed(f, m)) continue;
-        const double w = o.weighted ? a.weights(m) : 1.0;
+        const double w = o.weighted ? a.weights(m) : prior(m);
         sum += w * (a.reference.col(m) - t.rotation * x.block(f, 3 * m, 1, 3).transpose());
         wsum += w;
       }
@@ -134,9 +151,9 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
     const double floor2 = o.weight_floor_mm * o.weight_floor_mm;
     for (int m = 0; m < markers; ++m) {
       const double var = count(m) > 0 ? sq(m) / count(m) : 1e12;
-      a.weights(m) = 1.0 / (var + floor2);
+      a.weights(m) = prior(m) / (var + floor2);
     }
-    a.weights /= a.weights.maxCoeff();
+    if (a.weights.maxCoeff() > 0) a.weights /= a.weights.maxCoeff();
     a.rms_residual_mm = total_n > 0 ? std::sqrt(total_sq / total_n) : 0.0;
   }
   return a;

@@ -10,8 +10,10 @@
 //   R_m  = mean over frames of the aligned positions T_f(x_{f,m}) (observed only)
 //   w_m  = 1 / (var_m + c^2),  var_m = mean squared deviation of marker m from
 //          R_m after alignment, c = weight_floor_mm
-// so markers that move rigidly with the body (trunk, head) dominate the fit and
-// a limb marker leaving the visible set moves T_f little. The first reference
+// so markers that move rigidly with the body (trunk, head) dominate the fit.
+// Markers with gaps in the window get weight x gappy_weight (default 0) when
+// at least 3 markers are seen throughout, so every frame is fitted on the same
+// markers and a marker leaving the view cannot move the frame of reference. The first reference
 // is the frame with the most visible markers (gaps filled by interpolation).
 // Frames with fewer than 3 visible markers (or a degenerate fit) take the
 // rotation of the nearest well-fitted frame and fit only the translation.
@@ -37,6 +39,11 @@ struct RigidNormalizationOptions {
   int passes = 3;                // reference refinement passes (>= 1)
   double weight_floor_mm = 10.0; // c above: keeps weights finite for rigid markers (> 0)
   bool weighted = true;          // false: plain Kabsch with unit weights
+  // Weight multiplier for markers with gaps in the window, applied when at
+  // least 3 markers are seen in every frame: the fit then uses the same
+  // markers in every frame, so a marker leaving the view does not move the
+  // frame of reference (a jump the low-rank model would have to explain).
+  double gappy_weight = 0.0;     // in [0, 1]
   Status Validate() const;
 };
 
@@ -48,8 +55,11 @@ struct RigidAlignment {
   Eigen::VectorXd weights;                         // M
   double rms_residual_mm = 0.0;                    // observed markers, last pass
 };
+// `prior_weights` (M, optional) multiply the variance-based weights: the local
+// solvers use them to align on a body part.
 RigidAlignment AlignWindow(const Eigen::MatrixXd& x_mm, const Mask& observed,
-                           const RigidNormalizationOptions& options);
+                           const RigidNormalizationOptions& options,
+                           const Eigen::VectorXd& prior_weights = Eigen::VectorXd());
 
 // Applies T_f (inverse = false) or T_f^-1 (inverse = true) to every marker of
 // every frame of `x` (F x 3M).

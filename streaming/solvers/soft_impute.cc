@@ -22,6 +22,7 @@ void ReadPathParams(ParamReader* reader, ProximalPathOptions* path) {
   reader->Read("tolerance", &path->tolerance);
   reader->Read("center", &path->center_columns);
   reader->Read("max_rank", &path->max_rank);
+  reader->Read("accelerate", &path->accelerate);
 }
 
 Status SoftImputeSolver::SolveImpl(const WindowProblem& problem, WindowSolution* out) const {
