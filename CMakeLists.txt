@@ -37,6 +37,9 @@ find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(spdlog REQUIRED)
 
+# Before the subdirectories: their install() rules use CMAKE_INSTALL_*DIR.
+include(GNUInstallDirs)
+
 # The source root is the include root: #include "streaming/frame.h".
 set(MEND_SOURCE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 

@@ -28,3 +28,6 @@ install(FILES ${MEND_PROTO_FILE} DESTINATION ${CMAKE_INSTALL_DATADIR}/mend/proto
 install(FILES ${MEND_PROTO_OUT}/mend/v1/mend.pb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mend/mend/v1)
 file(GLOB MEND_PROTO_HEADERS ${CMAKE_CURRENT_SOURCE_DIR}/*.h)
 install(FILES ${MEND_PROTO_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/mend/proto)
+# The cross-language subscriber: reads the installed schema (../proto/mend/v1/mend.proto).
+install(PROGRAMS ${MEND_SOURCE_ROOT}/tools/python/mend_subscriber.py
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/mend/python)

@@ -34,3 +34,19 @@ endif()
 if(MEND_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
   add_subdirectory(benchmarks)
 endif()
+
+# Install + consume: `cmake --install` this build into a scratch prefix, then
+# configure, build and run tests/install_consumer (links mend::client) against
+# it. Needs every target built first; about 16 s here, labelled slow.
+if(MEND_SANITIZE)
+  set(MEND_CONSUMER_FLAGS "-fsanitize=address,undefined")
+endif()
+add_test(NAME install_consumer
+  COMMAND ${CMAKE_COMMAND}
+    -DMEND_BUILD_DIR=${CMAKE_BINARY_DIR}
+    -DMEND_CONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/install_consumer
+    -DMEND_WORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+    -DMEND_CXX_COMPILER=${CMAKE_CXX_COMPILER}
+    "-DMEND_CXX_FLAGS=${MEND_CONSUMER_FLAGS}"
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
+set_tests_properties(install_consumer PROPERTIES LABELS "slow;install" TIMEOUT 300)

@@ -54,7 +54,7 @@ def default_proto_path():
     here = os.path.dirname(os.path.abspath(__file__))
     candidates = [
         os.path.join(here, "..", "..", "proto", "mend", "v1", "mend.proto"),         # source tree
-        os.path.join(here, "..", "..", "share", "mend", "proto", "mend", "v1", "mend.proto"),  # installed
+        os.path.join(here, "..", "proto", "mend", "v1", "mend.proto"),  # installed: share/mend/python
     ]
     for c in candidates:
         if os.path.isfile(c):
