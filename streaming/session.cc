@@ -335,7 +335,8 @@ struct Track {
   bool in_gap = false;
   Predictor predictor = Predictor::kNone;
   LocalModel local;
-  Vector3d offset = Vector3d::Zero();
+  Vector3d offset = Vector3d::Zero();           // residual x - p at the last published frame
+  Vector3d offset_velocity = Vector3d::Zero();  // its change over the last frame
   int64_t last_seen = -1;
 };
 
@@ -640,7 +641,19 @@ class SessionImpl final : public Session {
         continue;
       }
       if (!tr.ever_seen || !have_prev) {
-        // Never seen (or no history at all): nothing to go on.
+        // Never seen so far: if the lookahead sees it, carry that observation
+        // back with its neighbours; otherwise there is nothing to go on.
+        int64_t back = -1;
+        for (int64_t s = t + 1; s < pushed_ && back < 0; ++s)
+          if (At(s).in.observed[m]) back = s;
+        if (back >= 0) {
+          slot.out.segment<3>(3 * m) = CarryRigidly(m, back, t);
+          slot.state[m] = MarkerState::kFilled;
+          slot.error_mm(m) = static_cast<float>(5.0 + 200.0 * double(back - t) / std::max(1.0, info_.rate_hz));
+          ++counters_.marker_filled;
+          ++counters_.hold_fills;
+          continue;
+        }
         slot.out.segment<3>(3 * m).setZero();
         slot.state[m] = MarkerState::kUnrecoverable;
         slot.error_mm(m) = 0;
@@ -661,35 +674,71 @@ class SessionImpl final : public Session {
     ready->push_back(std::move(rf));
   }
 
-  // The value predictor `p` gives marker m at frame n, from the positions in
-  // `pos` with markers `use` available. False when it cannot.
-  bool PredictWith(Predictor p, const LocalModel& lm, int m, const VectorXd& pos,
-                   const std::vector<uint8_t>& use, Vector3d* out) const {
+  // Positions and availability of frame n as the predictors see them: the
+  // published values for frames already out, the raw observations after.
+  void FrameView(int64_t n, const VectorXd** pos, std::vector<uint8_t>* use) const {
+    const Slot& s = ring_[n - ring_base_];
+    use->resize(markers_);
+    if (s.emitted) {
+      *pos = &s.out;
+      for (int k = 0; k < markers_; ++k) (*use)[k] = s.state[k] != MarkerState::kUnrecoverable;
+    } else {
+      *pos = &s.in.position_mm;
+      for (int k = 0; k < markers_; ++k) (*use)[k] = s.in.observed[k];
+    }
+  }
+
+  // The value predictor `p` gives marker m at frame n. kNone predicts 0 (so
+  // its residual is the trajectory itself). False when it cannot.
+  bool PredictAt(Predictor p, const LocalModel& lm, int m, int64_t n, Vector3d* out) const {
+    if (!InRing(n)) return false;
+    if (p == Predictor::kNone) {
+      out->setZero();
+      return true;
+    }
+    const VectorXd* pos;
+    std::vector<uint8_t> use;
+    FrameView(n, &pos, &use);
     switch (p) {
       case Predictor::kLocal:
-        for (int n : lm.neighbours)
-          if (!use[n]) return false;
-        *out = LocalPredict(lm, pos);
+        for (int k : lm.neighbours)
+          if (!use[k]) return false;
+        *out = LocalPredict(lm, *pos);
         return true;
       case Predictor::kGlobal:
-        return GlobalPredict(pos, use, m, out);
+        return GlobalPredict(*pos, use, m, out);
       default:
         return false;
     }
   }
 
+  // The value of m at frame n if m is known there (observed, or published).
+  bool KnownAt(int m, int64_t n, Vector3d* out) const {
+    if (!InRing(n)) return false;
+    const VectorXd* pos;
+    std::vector<uint8_t> use;
+    FrameView(n, &pos, &use);
+    if (!use[m]) return false;
+    *out = Point(*pos, m);
+    return true;
+  }
+
+  // Residual r(n) = x(n) - p(n) of predictor p where m is known at n.
+  bool ResidualAt(Predictor p, const LocalModel& lm, int m, int64_t n, Vector3d* r) const {
+    Vector3d x, q;
+    if (!KnownAt(m, n, &x) || !PredictAt(p, lm, m, n, &q)) return false;
+    *r = x - q;
+    return true;
+  }
+
   void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
     Track& tr = tracks_[m];
     const Frame& in = slot->in;
-    const Slot& prev = At(t - 1);
-    std::vector<uint8_t> prev_known(markers_);
-    for (int k = 0; k < markers_; ++k) prev_known[k] = prev.state[k] != MarkerState::kUnrecoverable;
-    const Vector3d prev_value = Point(prev.out, m);
     const bool gap_start = !tr.in_gap;
     tr.in_gap = true;
 
     // 1. Choose the predictor for this frame.
-    Predictor choice = Predictor::kHold;
+    Predictor choice = Predictor::kNone;
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
       std::vector<int> nb = ChooseNeighbours(m, in.observed);
@@ -706,102 +755,136 @@ class SessionImpl final : public Session {
         }
       }
     }
-    if (choice == Predictor::kHold && opt_.method != SessionMethod::kHold) {
+    if (choice == Predictor::kNone && opt_.method != SessionMethod::kHold) {
       Vector3d probe;
       if (GlobalPredict(in.position_mm, in.observed, m, &probe)) choice = Predictor::kGlobal;
     }
-    const LocalModel& lm = candidate.valid ? candidate : tr.local;
-
-    // 2. Raw value and continuity anchor.
-    Vector3d raw;
-    double model_rms = 0;
-    if (choice == Predictor::kHold) {
-      raw = HoldPredict(m, t);
-      tr.offset.setZero();
-      model_rms = 10.0;
-    } else {
-      PredictWith(choice, lm, m, in.position_mm, in.observed, &raw);
-      const bool changed = choice != tr.predictor || candidate.valid || gap_start;
-      if (changed) {
-        Vector3d before;
-        if (PredictWith(choice, lm, m, prev.out, prev_known, &before)) {
-          tr.offset = prev_value - before;
-        } else {
-          tr.offset = prev_value - raw;
-        }
-      }
-      model_rms = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
-    }
+    const bool changed = gap_start || candidate.valid || choice != tr.predictor;
     if (candidate.valid) tr.local = std::move(candidate);
-    tr.predictor = choice;
+    const LocalModel& lm = tr.local;
 
-    // 3. Blend towards the marker's return if the lookahead sees it.
+    // Where the lookahead sees the marker again.
     int64_t back = -1;
     for (int64_t s = t + 1; s < pushed_; ++s)
       if (At(s).in.observed[m]) {
         back = s;
         break;
       }
-    Vector3d value;
+
+    // 2. Residual state at t-1 for this predictor: carried over while the
+    // predictor stays, re-anchored on the published trajectory when it changes.
+    Vector3d r_prev, v_prev = Vector3d::Zero();
+    if (!changed) {
+      r_prev = tr.offset;
+      v_prev = tr.offset_velocity;
+    } else if (!ResidualAt(choice, lm, m, t - 1, &r_prev)) {
+      // The predictor cannot see frame t-1: fall back to interpolation.
+      choice = Predictor::kNone;
+      ResidualAt(choice, lm, m, t - 1, &r_prev);
+    }
+    if (changed) {
+      Vector3d r2;
+      if (ResidualAt(choice, lm, m, t - 2, &r2)) v_prev = r_prev - r2;
+    }
+    // Cannot predict at the return frame with this predictor: interpolate.
+    Vector3d r_back;
+    if (back >= 0 && choice != Predictor::kNone && !ResidualAt(choice, lm, m, back, &r_back)) {
+      choice = Predictor::kNone;
+      ResidualAt(choice, lm, m, t - 1, &r_prev);
+      Vector3d r2;
+      v_prev = ResidualAt(choice, lm, m, t - 2, &r2) ? Vector3d(r_prev - r2) : Vector3d::Zero();
+    }
+    tr.predictor = choice;
+
+    Vector3d p_t;
+    PredictAt(choice, lm, m, t, &p_t);
+    Vector3d r_t;
     if (back >= 0) {
-      const Slot& ret = At(back);
-      const Vector3d target = Point(ret.in.position_mm, m);
-      Vector3d at_return;
-      const double steps = double(back - t + 1);
-      if (choice != Predictor::kHold &&
-          PredictWith(choice, tr.local, m, ret.in.position_mm, ret.in.observed, &at_return)) {
-        const Vector3d end_offset = target - at_return;
-        tr.offset += (end_offset - tr.offset) / steps;
-        value = raw + tr.offset;
+      // 3a. Cubic Hermite on the residual from (t-1, r_prev, v_prev) to
+      // (back, r_back, v_back): meets the returning trajectory in value and
+      // velocity, so the gap closes without a jump.
+      if (choice == Predictor::kNone) ResidualAt(choice, lm, m, back, &r_back);
+      Vector3d r_next, v_back;
+      const double h = double(back - (t - 1));
+      if (ResidualAt(choice, lm, m, back + 1, &r_next)) {
+        v_back = r_next - r_back;
       } else {
-        const Vector3d base = raw + tr.offset;
-        value = base + (target - base) / steps;
-        tr.offset = value - raw;
+        v_back = (r_back - r_prev) / h;
       }
+      const double u = 1.0 / h, u2 = u * u, u3 = u2 * u;
+      r_t = (2 * u3 - 3 * u2 + 1) * r_prev + (u3 - 2 * u2 + u) * h * v_prev + (-2 * u3 + 3 * u2) * r_back +
+            (u3 - u2) * h * v_back;
       slot->state[m] = MarkerState::kFilled;
       ++counters_.marker_filled;
     } else {
-      value = raw + tr.offset;
+      // 3b. Prediction: the residual is held (its velocity dies out quickly);
+      // with no model, the marker moves with its rigidly linked neighbours.
+      if (choice == Predictor::kNone) {
+        r_t = HoldPredict(m, t);
+      } else {
+        r_t = r_prev + 0.5 * v_prev;
+      }
       slot->state[m] = MarkerState::kPredicted;
       ++counters_.marker_predicted;
     }
-    slot->out.segment<3>(3 * m) = value;
+    tr.offset_velocity = (r_t - r_prev) * (back >= 0 ? 1.0 : 0.5);
+    tr.offset = r_t;
+    slot->out.segment<3>(3 * m) = p_t + r_t;
 
-    // 4. Error estimate: model residual, growing with the distance (s) to the
+    // 4. Error estimate: model residual, growing with the distance to the
     // nearest frame where the marker is known.
     const double rate = info_.rate_hz > 0 ? info_.rate_hz : 120.0;
     double d_frames = double(t - tr.last_seen);
     if (back >= 0) d_frames = std::min(d_frames, double(back - t));
     const double d_s = d_frames / rate;
     double err;
-    if (choice == Predictor::kHold) {
-      err = 10.0 + 300.0 * d_s;
+    if (choice == Predictor::kNone) {
+      err = 2.0 + (back >= 0 ? 150.0 : 400.0) * d_s * (back >= 0 ? d_s * 4 : 1.0);
       ++counters_.hold_fills;
     } else {
-      err = std::sqrt(model_rms * model_rms) * (1.0 + 2.0 * d_s) + 1.0;
+      const double rms = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
+      err = rms * (1.0 + 2.0 * d_s) + 1.0;
       (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
     }
     slot->error_mm(m) = static_cast<float>(err);
   }
 
-  // Last value of m carried with the rigid motion of the markers seen in both
-  // the previous and this frame.
-  Vector3d HoldPredict(int m, int64_t t) {
-    const Slot& prev = At(t - 1);
-    const Frame& cur = At(t).in;
-    std::vector<int> common;
+  // Markers nearest to m in frame n (published values), usable for carrying m.
+  std::vector<int> NearestKnown(int m, int64_t n, const std::vector<uint8_t>& also) const {
+    const VectorXd* pos;
+    std::vector<uint8_t> use;
+    FrameView(n, &pos, &use);
+    std::vector<std::pair<double, int>> d;
+    const Vector3d pm = Point(*pos, m);
     for (int k = 0; k < markers_; ++k)
-      if (k != m && cur.observed[k] && (prev.in.observed[k] || prev.state[k] != MarkerState::kUnrecoverable))
-        common.push_back(k);
-    const Vector3d last = Point(prev.out, m);
-    if (common.size() < 3) return last;
-    Eigen::Matrix3Xd from(3, common.size()), to(3, common.size());
-    for (size_t i = 0; i < common.size(); ++i) {
-      from.col(i) = Point(prev.out, common[i]);
-      to.col(i) = Point(cur.position_mm, common[i]);
-    }
-    return FitRigid(from, to).Apply(last);
+      if (k != m && use[k] && also[k]) d.push_back({(Point(*pos, k) - pm).squaredNorm(), k});
+    const size_t keep = std::min<size_t>(d.size(), static_cast<size_t>(opt_.neighbours));
+    std::partial_sort(d.begin(), d.begin() + keep, d.end());
+    std::vector<int> out;
+    for (size_t i = 0; i < keep; ++i) out.push_back(d[i].second);
+    return out;
   }
+
+  // m's value at `from` carried to frame `to` with the rigid motion of its
+  // nearest markers known in both frames (translation only with fewer than 3;
+  // held with none).
+  Vector3d CarryRigidly(int m, int64_t from, int64_t to) const {
+    const VectorXd *pf, *pt;
+    std::vector<uint8_t> uf, ut;
+    FrameView(from, &pf, &uf);
+    FrameView(to, &pt, &ut);
+    std::vector<int> nb = NearestKnown(m, from, ut);
+    const Vector3d last = Point(*pf, m);
+    if (nb.empty()) return last;
+    Eigen::Matrix3Xd a(3, nb.size()), b(3, nb.size());
+    for (size_t i = 0; i < nb.size(); ++i) {
+      a.col(i) = Point(*pf, nb[i]);
+      b.col(i) = Point(*pt, nb[i]);
+    }
+    return FitRigid(a, b).Apply(last);
+  }
+
+  Vector3d HoldPredict(int m, int64_t t) const { return CarryRigidly(m, t - 1, t); }
 
   StreamInfo info_;
   SessionOptions opt_;
