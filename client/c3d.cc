@@ -257,6 +257,9 @@ Result<Layout> ParseLayout(std::span<const uint8_t> bytes, std::string_view name
   const double header_rate = F32(b + 20);
 
   info.point_count = header_points;
+  if (header_points == 0) {
+    return Status::InvalidArgument(who + ": the file holds no 3D points (header word 2 is 0)");
+  }
   if (auto used = find("POINT", "USED")) {
     auto v = used->Scalar(/*unsigned16=*/true);
     if (!v || *v != double(header_points)) {
@@ -584,6 +587,7 @@ Result<std::string> WriteC3dToBytes(const streaming::Motion& motion, std::string
   const int frames = motion.frame_count();
   const int points = motion.marker_count();
   if (frames == 0) return Status::InvalidArgument(who + ": no frames to write");
+  if (points == 0) return Status::InvalidArgument(who + ": no markers to write");
   if (points > kMaxPoints) {
     return Status::InvalidArgument(who + ": " + std::to_string(points) +
                                    " markers, a C3D file holds at most 65535");

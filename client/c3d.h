@@ -30,7 +30,8 @@
 //   Every inconsistency (truncated file, wrong header key, a parameter
 //   section or data section past the end of the file, fewer data bytes than
 //   frames x points need, absurd counts or rates) is a Status naming the file
-//   and what is wrong; the reader never returns part of a recording and never
+//   and what is wrong; a file without 3D points (analog only) is
+//   InvalidArgument. The reader never returns part of a recording and never
 //   reads outside the buffer it is given (it is a fuzzing target).
 //   Cost: one pass over the bytes; memory is the Motion (frames x 3 markers
 //   doubles) plus the file when reading from disk.
@@ -44,8 +45,9 @@
 //   Positions are stored as float32: a Motion read from a float C3D writes
 //   back bit for bit. An observed point at exactly (0,0,0) reads back as
 //   missing (the QTM rule above). Labels longer than 255 bytes, more than
-//   65535 markers, no frames, or non-finite observed positions are
-//   InvalidArgument. Labels with trailing spaces lose them.
+//   65535 markers, no frames or no markers, a rate of 0, or non-finite
+//   observed positions are InvalidArgument. Labels with trailing spaces lose
+//   them.
 #ifndef MEND_CLIENT_C3D_H_
 #define MEND_CLIENT_C3D_H_
 
