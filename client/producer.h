@@ -28,7 +28,11 @@
 // "observed values are float32-exact" contract, proto/codec.h).
 //
 // Thread safety: a Producer is not thread safe (one thread uses it); separate
-// Producers are independent (each owns its ZeroMQ context). Movable.
+// Producers are independent (each owns its ZeroMQ context). Movable; a
+// moved-from Producer may only be destroyed or assigned to.
+//
+// Cost: one encode (no heap allocation in steady state) and one copy into
+// ZeroMQ's queue per message; the send itself happens on ZeroMQ's I/O thread.
 #ifndef MEND_CLIENT_PRODUCER_H_
 #define MEND_CLIENT_PRODUCER_H_
 
@@ -92,7 +96,8 @@ class Producer {
   // The description (validated by the codec first: a bad one never leaves).
   SendResult SendDescription(const streaming::StreamInfo& info, uint64_t epoch,
                              SendMode mode = SendMode::kBlock);
-  // One frame; stamps send_time_ns with CLOCK_REALTIME just before sending.
+  // One frame; stamps send_time_ns with CLOCK_REALTIME as it encodes it,
+  // microseconds before handing it to ZeroMQ.
   SendResult SendFrame(std::string_view stream_id, uint64_t epoch, const streaming::Frame& frame,
                        SendMode mode = SendMode::kBlock);
   SendResult SendEnd(std::string_view stream_id, uint64_t epoch, uint64_t last_sequence,
