@@ -1,0 +1,107 @@
+#include "streaming/solvers/marker_tensor.h"
+
+#include <algorithm>
+#include <random>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+
+namespace mend::streaming::solvers {
+
+FilledWindow FillForStart(const WindowProblem& problem) {
+  FilledWindow w;
+  if (problem.warm_start != nullptr && problem.warm_start->completed_mm.size() != 0) {
+    w.x_mm = problem.warm_start->completed_mm;
+    RestoreObserved(problem.positions_mm, problem.observed, &w.x_mm);
+  } else {
+    w.x_mm = InterpolateGaps(problem.positions_mm, problem.observed);
+  }
+  w.observed = CoordinateWeights(problem.observed);
+  return w;
+}
+
+void ImputeMissing(const Eigen::MatrixXd& model, const Eigen::MatrixXd& observed, Eigen::MatrixXd* x) {
+  *x = (observed.array() > 0.5).select(*x, model);
+}
+
+Eigen::MatrixXd SeededUniform(Eigen::Index rows, Eigen::Index cols, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  Eigen::MatrixXd out(rows, cols);
+  for (Eigen::Index j = 0; j < cols; ++j) {
+    for (Eigen::Index i = 0; i < rows; ++i) {
+      out(i, j) = 2.0 * static_cast<double>(rng() >> 11) * 0x1.0p-53 - 1.0;
+    }
+  }
+  return out;
+}
+
+Eigen::MatrixXd ModeProduct3(const Eigen::MatrixXd& x, Eigen::Index i2, const Eigen::MatrixXd& u3) {
+  const Eigen::Index i3 = u3.cols();
+  const Eigen::Index j3 = u3.rows();
+  Eigen::MatrixXd out(x.rows(), i2 * j3);
+  for (Eigen::Index a = 0; a < i2; ++a) {
+    out.middleCols(a * j3, j3).noalias() = x.middleCols(a * i3, i3) * u3.transpose();
+  }
+  return out;
+}
+
+Eigen::MatrixXd ModeProduct2(const Eigen::MatrixXd& x, Eigen::Index i3, const Eigen::MatrixXd& u2) {
+  using Strided = Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
+  using StridedOut = Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
+  const Eigen::Index rows = x.rows();
+  const Eigen::Index i2 = u2.cols();
+  const Eigen::Index j2 = u2.rows();
+  Eigen::MatrixXd out(rows, j2 * i3);
+  for (Eigen::Index c = 0; c < i3; ++c) {
+    Strided in(x.data() + c * rows, rows, i2, Eigen::OuterStride<>(rows * i3));
+    StridedOut dst(out.data() + c * rows, rows, j2, Eigen::OuterStride<>(rows * i3));
+    dst.noalias() = in * u2.transpose();
+  }
+  return out;
+}
+
+Eigen::MatrixXd LeadingEigenvectors(const Eigen::MatrixXd& gram, Eigen::Index rank, Eigen::VectorXd* eigenvalues) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
+  const Eigen::Index n = gram.rows();
+  rank = std::clamp<Eigen::Index>(rank, 0, n);
+  if (eigenvalues != nullptr) *eigenvalues = eig.eigenvalues().reverse().cwiseMax(0.0);
+  return eig.eigenvectors().rightCols(rank).rowwise().reverse();
+}
+
+Eigen::MatrixXd MarkerGram(const Eigen::MatrixXd& g) {
+  const Eigen::Index m = g.rows() / 3;
+  Eigen::MatrixXd out(m, m);
+  for (Eigen::Index a = 0; a < m; ++a) {
+    for (Eigen::Index b = 0; b < m; ++b) {
+      out(a, b) = g(3 * a, 3 * b) + g(3 * a + 1, 3 * b + 1) + g(3 * a + 2, 3 * b + 2);
+    }
+  }
+  return out;
+}
+
+Eigen::MatrixXd CoordinateGram(const Eigen::MatrixXd& g) {
+  const Eigen::Index m = g.rows() / 3;
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(3, 3);
+  for (Eigen::Index a = 0; a < m; ++a) out += g.block(3 * a, 3 * a, 3, 3);
+  return out;
+}
+
+int RankForEnergy(const Eigen::VectorXd& ev, double energy, int cap) {
+  const int n = static_cast<int>(ev.size());
+  cap = std::clamp(cap, 1, std::max(n, 1));
+  const double total = ev.sum();
+  if (!(total > 0)) return 1;
+  double run = 0;
+  for (int k = 0; k < n; ++k) {
+    run += ev(k);
+    if (run >= energy * total) return std::min(k + 1, cap);
+  }
+  return std::min(n, cap);
+}
+
+Eigen::MatrixXd PolarFactor(const Eigen::MatrixXd& a) {
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  return svd.matrixU() * svd.matrixV().transpose();
+}
+
+}  // namespace mend::streaming::solvers
