@@ -114,6 +114,8 @@ const std::vector<Setting>& Settings() {
                  &DaemonConfig::publish_queue_messages),
       IntSetting("stream-queue", "frames queued per stream for its worker before rejecting",
                  &DaemonConfig::stream_queue_frames),
+      IntSetting("overload-wait-ms", "wait this long for room in a full stream queue before rejecting",
+                 &DaemonConfig::overload_wait_ms),
       IntSetting("max-streams", "most streams known at once", &DaemonConfig::max_streams),
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
       IntSetting("solve-threads", "low-priority threads running window solves",
@@ -149,8 +151,12 @@ Status DaemonConfig::Validate() const {
       return Status::InvalidArgument(std::string(e.name) + ": '" + *e.value +
                                      "' is not a ZeroMQ endpoint (tcp://, ipc:// or inproc://)");
   }
-  if (ingest_endpoint == publish_endpoint || ingest_endpoint == control_endpoint ||
-      publish_endpoint == control_endpoint)
+  // (Endpoints with a wildcard port, tcp://127.0.0.1:*, each get their own.)
+  auto same = [](const std::string& a, const std::string& b) {
+    return a == b && a.find('*') == std::string::npos;
+  };
+  if (same(ingest_endpoint, publish_endpoint) || same(ingest_endpoint, control_endpoint) ||
+      same(publish_endpoint, control_endpoint))
     return Status::InvalidArgument("ingest, publish and control must be three different endpoints");
   if (!(lookahead_ms >= 0 && lookahead_ms <= 60000))
     return Status::InvalidArgument("lookahead-ms: must be in [0, 60000] (got " +
@@ -177,6 +183,9 @@ Status DaemonConfig::Validate() const {
   if (stream_queue_frames < 16)
     return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
                                    std::to_string(stream_queue_frames) + ")");
+  if (overload_wait_ms < 0 || overload_wait_ms > 60000)
+    return Status::InvalidArgument("overload-wait-ms: must be in [0, 60000] (got " +
+                                   std::to_string(overload_wait_ms) + ")");
   if (max_streams < 1 || max_streams > 100000)
     return Status::InvalidArgument("max-streams: must be in [1, 100000] (got " +
                                    std::to_string(max_streams) + ")");

@@ -48,7 +48,14 @@ struct DaemonConfig {
   int ingest_hwm = 10000;               // ZMQ_RCVHWM on ingest (messages)
   int publish_hwm = 10000;              // ZMQ_SNDHWM per subscriber; beyond it PUB drops for that subscriber
   int publish_queue_messages = 65536;   // bound of the queue from the workers to the publisher thread
-  int stream_queue_frames = 4096;       // bound of frames waiting for a stream's worker; beyond: rejected "overloaded"
+  int stream_queue_frames = 4096;       // bound of messages waiting for a stream's worker
+  // When a stream's queue is full, the ingest thread waits up to this long for
+  // room (ZeroMQ then holds back every producer: a replay "as fast as the
+  // daemon takes it" loses nothing). If the wait times out, the stream counts
+  // as stalled and its messages are rejected "overloaded" at once until its
+  // queue is half empty, so a hung stream delays the others only once.
+  // 0 = reject at once.
+  int64_t overload_wait_ms = 200;
   int max_streams = 256;                // descriptions beyond this many live streams are rejected
 
   // Threads.

@@ -110,7 +110,30 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   std::shared_ptr<StreamMetrics> metrics;
   std::unique_ptr<StreamProcessor> processor;  // used on `strand` only
   std::atomic<int> queued{0};
+  bool stalled = false;  // ingest thread only: its last wait for room timed out
 };
+
+template <typename F>
+bool Daemon::PostOrWait(StreamEntry& entry, F&& task) {
+  const int limit = config_.stream_queue_frames;
+  if (entry.stalled && entry.queued.load(std::memory_order_relaxed) < limit / 2) {
+    entry.stalled = false;
+    spdlog::info("stream '{}': worker caught up, accepting again", entry.id);
+  }
+  // Post() moves the task only when it succeeds, so it can be retried.
+  if (entry.Post(limit, std::move(task))) return true;
+  if (entry.stalled || config_.overload_wait_ms == 0) return false;
+  const int64_t deadline = SteadyNowNs() + config_.overload_wait_ms * 1'000'000;
+  while (SteadyNowNs() < deadline && !stop_ingest_.load(std::memory_order_relaxed)) {
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
+    if (entry.Post(limit, std::move(task))) return true;
+  }
+  entry.stalled = true;
+  spdlog::warn("stream '{}': worker stalled ({} messages queued for {} ms); rejecting its messages "
+               "until it catches up",
+               entry.id, limit, config_.overload_wait_ms);
+  return false;
+}
 
 Daemon::Daemon(DaemonConfig config, SessionFactory factory)
     : config_(std::move(config)),
@@ -324,16 +347,15 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     in.receive_time_ns = receive_time_ns;
     in.decode_ns = decode_ns;
     in.invalid_values = frame->invalid_values;
-    const bool queued = entry->Post(config_.stream_queue_frames, [in = std::move(in)](
-                                                                     StreamProcessor& p) mutable {
+    auto task = [in = std::move(in)](StreamProcessor& p) mutable {
       p.OnFrame(std::move(in), SteadyNowNs());
-    });
-    if (!queued) {
+    };
+    if (!PostOrWait(*entry, std::move(task))) {
       entry->metrics->AddReject("overloaded");
       uint64_t suppressed = 0;
       if (global_log_limiter_.Allow(entry->id + "/overloaded", SteadyNowNs(), &suppressed))
-        spdlog::warn("stream '{}': rejected (overloaded): {} frames queued for its worker{}", entry->id,
-                     config_.stream_queue_frames,
+        spdlog::warn("stream '{}': rejected (overloaded): {} messages queued for its worker{}",
+                     entry->id, config_.stream_queue_frames,
                      suppressed ? fmt::format(" ({} more since the last report)", suppressed) : "");
     }
   } else if (auto* d = std::get_if<proto::Description>(&ingest)) {
@@ -341,7 +363,7 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     if (!entry) entry = CreateStream(d->info.stream_id);
     if (!entry) return;
     IngestedDescription desc{d->info, d->epoch};
-    if (!entry->Post(config_.stream_queue_frames, [desc = std::move(desc)](StreamProcessor& p) {
+    if (!PostOrWait(*entry, [desc = std::move(desc)](StreamProcessor& p) {
           p.OnDescription(desc, SteadyNowNs());
         }))
       entry->metrics->AddReject("overloaded");
@@ -354,7 +376,7 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     }
     const uint64_t epoch = end->epoch;
     const uint64_t last = end->last_sequence;
-    if (!entry->Post(config_.stream_queue_frames, [epoch, last](StreamProcessor& p) {
+    if (!PostOrWait(*entry, [epoch, last](StreamProcessor& p) {
           p.OnEnd(epoch, last, SteadyNowNs());
         }))
       entry->metrics->AddReject("overloaded");

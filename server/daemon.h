@@ -15,8 +15,10 @@
 //   control thread  the REP socket (control_server.h)
 //   Run()'s caller  the io_context: signals and the idle sweep
 //
-// Bounded everywhere: ingest RCVHWM, a per-stream queue of frames waiting for
-// the strand (beyond it: rejected "overloaded"), the publisher queue (beyond:
+// Bounded everywhere: ingest RCVHWM, a per-stream queue of messages waiting
+// for the strand (when full the ingest thread waits up to overload_wait_ms,
+// which holds back the producers; past that: rejected "overloaded"), the
+// publisher queue (beyond:
 // "publish_overflow"), PUB SNDHWM per subscriber, ZMQ_MAXMSGSIZE on ingest
 // (a peer sending more is disconnected by ZeroMQ; it reconnects by itself).
 //
@@ -80,6 +82,10 @@ class Daemon {
 
   void IngestLoop();
   void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest);
+  // Posts `task` to the stream's strand, waiting for room as DaemonConfig::
+  // overload_wait_ms says; false when the message must be rejected.
+  template <typename F>
+  bool PostOrWait(StreamEntry& entry, F&& task);
   void RejectGlobal(const std::string& cause, const std::string& detail, const std::string& stream_id);
   std::shared_ptr<StreamEntry> FindStream(const std::string& id);
   std::shared_ptr<StreamEntry> CreateStream(const std::string& id);

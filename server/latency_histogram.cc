@@ -54,7 +54,7 @@ int64_t LatencyHistogram::Percentile(double q) const {
   uint64_t seen = 0;
   for (int i = 0; i < kBuckets; ++i) {
     seen += counts_[i];
-    if (seen >= rank) return std::min(BucketUpperEdge(i), max_ns_);
+    if (seen >= rank) return i == kBuckets - 1 ? max_ns_ : std::min(BucketUpperEdge(i), max_ns_);
   }
   return max_ns_;
 }

@@ -86,6 +86,7 @@ void Publisher::Loop() {
           status = encoder.EncodeDescription(*m.info, m.epoch, &payload_);
           break;
         case OutboundMessage::Kind::kEnded: {
+          std::erase_if(last_encode_ns_, [&](const auto& e) { return e.first == m.stream_id; });
           proto::StreamEnded ended;
           ended.stream_id = m.stream_id;
           ended.epoch = m.epoch;

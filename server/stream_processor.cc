@@ -84,12 +84,16 @@ void StreamProcessor::OnDescription(const IngestedDescription& d, int64_t now_ns
   } else if (state_ == StreamState::kIdle) {
     if (StartSession(now_ns, &deltas)) {
       spdlog::info("stream '{}': resumed epoch {} after idle timeout", stream_id_, epoch_);
-      PublishDescription();
+      PublishDescription(now_ns);
     }
   } else if (state_ == StreamState::kEnded) {
     StartEpoch(d, now_ns, &deltas);
+  } else if (now_ns - last_description_publish_ns_ >= kRepublishDescriptionNs) {
+    // An active stream's description repeated (producers repeat it so a
+    // restarted daemon learns the stream): pass it on, at most once a second,
+    // so subscribers that joined late learn the labels too.
+    PublishDescription(now_ns);
   }
-  // else: an active stream's description repeated; nothing to do.
   Apply(&deltas);
 }
 
@@ -123,7 +127,7 @@ bool StreamProcessor::StartEpoch(const IngestedDescription& d, int64_t now_ns, D
   spdlog::info("stream '{}': started epoch {} ({} markers at {} Hz, lookahead {} frames, window {} frames)",
                stream_id_, epoch_, info_->marker_count(), info_->rate_hz,
                session_options_.lookahead_frames, session_options_.window_frames);
-  PublishDescription();
+  PublishDescription(now_ns);
   return true;
 }
 
@@ -159,7 +163,8 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   return true;
 }
 
-void StreamProcessor::PublishDescription() {
+void StreamProcessor::PublishDescription(int64_t now_ns) {
+  last_description_publish_ns_ = now_ns;
   OutboundMessage m;
   m.kind = OutboundMessage::Kind::kDescription;
   m.stream_id = stream_id_;
@@ -197,7 +202,7 @@ void StreamProcessor::OnFrame(IngestedFrame frame, int64_t now_ns) {
       ready = StartSession(now_ns, &deltas);
       if (ready) {
         spdlog::info("stream '{}': resumed epoch {} after idle timeout", stream_id_, epoch_);
-        PublishDescription();
+        PublishDescription(now_ns);
       }
     }
     if (ready) {

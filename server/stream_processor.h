@@ -5,7 +5,9 @@
 //
 // Lifecycle per stream id:
 //   description (new id)        -> start epoch E: new session, publish the description
-//   description, same E, same layout, active -> nothing (producers repeat it)
+//   description, same E, same layout, active -> republished (at most 1/s) for
+//                                  late subscribers; producers repeat it so a
+//                                  restarted daemon learns the stream
 //   description, same E, other layout        -> rejected "description_changed"
 //   description, new epoch      -> flush E (publish held frames), publish
 //                                  StreamEnded("new epoch"), start the new epoch
@@ -118,7 +120,7 @@ class StreamProcessor {
   bool StartEpoch(const IngestedDescription& d, int64_t now_ns, Deltas* deltas);
   bool StartSession(int64_t now_ns, Deltas* deltas);
   void RetireSession();  // drops the session, keeping its counters in the totals
-  void PublishDescription();
+  void PublishDescription(int64_t now_ns);
   // Flushes the sequencer and the session and publishes StreamEnded(reason).
   void EndEpoch(const std::string& reason, int64_t now_ns, Deltas* deltas,
                 const uint64_t* last_sequence = nullptr);
@@ -157,6 +159,8 @@ class StreamProcessor {
   bool have_last_capture_ = false;
   int64_t last_capture_time_ns_ = 0;
   int64_t last_activity_ns_ = 0;
+  int64_t last_description_publish_ns_ = 0;
+  static constexpr int64_t kRepublishDescriptionNs = 1'000'000'000;
   // Session counters of replaced sessions, so totals survive a restart.
   uint64_t solves_before_ = 0;
   uint64_t solves_late_before_ = 0;

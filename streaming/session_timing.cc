@@ -24,7 +24,7 @@ Result<SessionOptions> SessionOptionsFromTiming(double rate_hz, const SessionTim
   options.method = *method;
   options.lookahead_frames = FramesForMilliseconds(timing.lookahead_ms, rate_hz);
   options.window_frames =
-      std::max({FramesForMilliseconds(timing.window_ms, rate_hz), options.lookahead_frames + 2, 8});
+      std::max({FramesForMilliseconds(timing.window_ms, rate_hz), options.lookahead_frames + 2, 16});
   if (Status s = options.Validate(); !s.ok()) return s;
   return options;
 }

@@ -19,7 +19,7 @@ struct SessionTiming {
 };
 
 // frames = round(ms * rate_hz / 1000); the window is at least lookahead + 2
-// frames and at least 8. Every other option keeps its SessionOptions default.
+// frames and at least 16. Every other option keeps its SessionOptions default.
 // Errors (InvalidArgument naming the field): rate_hz not finite or <= 0,
 // negative or non-finite milliseconds, an unknown method, or options that fail
 // SessionOptions::Validate().

@@ -1,0 +1,312 @@
+// `mend bench FILE`: end-to-end latency through a real mendd on loopback.
+// A producer thread sends the recording as a paced live stream, stamping each
+// frame (send_time_ns); the main thread subscribes to the repaired stream and
+// measures, per frame, the latency mendd adds (Timing.publish_time_ns -
+// Timing.receive_time_ns, both mendd's clock), the producer-to-subscriber
+// latency (subscriber receive - producer send, one host so one clock), and
+// mendd's per-stage timings (decode, fill, encode).
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "client/control_client.h"
+#include "client/producer.h"
+#include "client/subscriber.h"
+#include "client/tool/command.h"
+#include "client/tool/tool_util.h"
+#include "streaming/session_timing.h"
+
+namespace mend::tool {
+namespace {
+
+using namespace std::chrono_literals;
+
+const char* kUsage =
+    "usage: mend bench FILE (--daemon-binary PATH | --via INGEST --subscribe PUBLISH [--control EP])\n"
+    "                  [--rate HZ] [--markers N] [--frames N] [--lookahead-ms N] [--warmup N]\n"
+    "                  [--json]\n"
+    "\n"
+    "Measures the latency mendd adds, end to end on loopback: starts its own mendd\n"
+    "(--daemon-binary, on free loopback ports) or uses a running one (--via), replays FILE\n"
+    "as a live stream and subscribes to the repaired stream.\n"
+    "\n"
+    "  --rate HZ          frames per second sent (default: the recording's rate); 0 = as\n"
+    "                     fast as mendd takes them (throughput)\n"
+    "  --markers N        use N markers: the first N, or copies of the set shifted by 2 m\n"
+    "                     when N is larger (default: the recording's)\n"
+    "  --frames N         frames to send, looping the recording (default: its length)\n"
+    "  --lookahead-ms N   mendd's lookahead (with --daemon-binary; default 0)\n"
+    "  --warmup N         leave the first N frames out of the figures (default 0)\n"
+    "  --json             one JSON object\n";
+
+int Fail(const std::string& message, int code = 1) {
+  std::fprintf(stderr, "mend bench: %s\n", message.c_str());
+  return code;
+}
+
+// The recording with `markers` markers (a prefix, or shifted copies).
+streaming::Motion WithMarkers(const streaming::Motion& in, int markers) {
+  streaming::Motion out;
+  out.rate_hz = in.rate_hz;
+  out.Resize(in.frame_count(), markers);
+  const int m0 = in.marker_count();
+  for (int m = 0; m < markers; ++m) {
+    const int src = m % m0, copy = m / m0;
+    out.labels[size_t(m)] = copy == 0 ? in.labels[size_t(src)]
+                                      : in.labels[size_t(src)] + "_" + std::to_string(copy);
+    out.position_mm.middleCols(3 * m, 3) = in.position_mm.middleCols(3 * src, 3);
+    out.position_mm.col(3 * m).array() += 2000.0 * copy;
+    out.observed.col(m) = in.observed.col(src);
+  }
+  return out;
+}
+
+struct Sample {
+  int64_t added_ns, end_to_end_ns, decode_ns, fill_ns, encode_ns;
+};
+
+int RunBench(const Args& args) {
+  if (args.Has("help")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  const auto unknown = args.Unknown({"daemon-binary", "via", "subscribe", "control", "rate",
+                                     "markers", "frames", "lookahead-ms", "warmup", "json"});
+  if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
+  if (args.positional().size() != 1) return Fail(std::string("expected one FILE\n\n") + kUsage, 2);
+  const bool own_daemon = args.Has("daemon-binary");
+  if (own_daemon == args.Has("via"))
+    return Fail("give exactly one of --daemon-binary PATH and --via INGEST", 2);
+  if (args.Has("via") && !args.Has("subscribe"))
+    return Fail("--via needs --subscribe PUBLISH_ENDPOINT", 2);
+  std::string error;
+  const double lookahead_ms = args.GetDouble("lookahead-ms", 0.0, &error);
+  const long long warmup = args.GetInt("warmup", 0, &error);
+  if (!error.empty()) return Fail(error, 2);
+
+  auto loaded = LoadRecording(args.positional()[0], false);
+  if (!loaded.ok()) return Fail(loaded.status().message());
+  const double rate_hz = args.GetDouble("rate", loaded->rate_hz, &error);
+  const long long markers = args.GetInt("markers", loaded->marker_count(), &error);
+  const long long frames = args.GetInt("frames", loaded->frame_count(), &error);
+  if (!error.empty()) return Fail(error, 2);
+  if (!(rate_hz >= 0)) return Fail("--rate must be >= 0", 2);
+  if (markers < 1 || markers > 4096) return Fail("--markers must be in [1, 4096]", 2);
+  if (frames < 1) return Fail("--frames must be >= 1", 2);
+  if (warmup < 0 || warmup >= frames) return Fail("--warmup must be in [0, frames)", 2);
+  const streaming::Motion motion = WithMarkers(*loaded, static_cast<int>(markers));
+  const double described_rate = rate_hz > 0 ? rate_hz : motion.rate_hz;
+
+  // The daemon.
+  std::optional<ChildProcess> daemon;
+  std::string ingest, publish, control_endpoint;
+  const std::string ready_file =
+      "/tmp/mend-bench-" + std::to_string(getpid()) + "-" + std::to_string(RealtimeNowNs()) + ".ready";
+  if (own_daemon) {
+    std::vector<std::string> argv = {*args.Get("daemon-binary"), "--ingest", "tcp://127.0.0.1:*",
+                                     "--publish", "tcp://127.0.0.1:*", "--control",
+                                     "tcp://127.0.0.1:*", "--lookahead-ms",
+                                     std::to_string(lookahead_ms), "--log-level", "warn",
+                                     "--ready-file", ready_file};
+    auto child = ChildProcess::Spawn(argv);
+    if (!child.ok()) return Fail(child.status().message());
+    daemon.emplace(std::move(*child));
+    auto ready = WaitForReadyFile(ready_file, 10s, &*daemon);
+    std::remove(ready_file.c_str());
+    if (!ready.ok()) return Fail(ready.status().message());
+    ingest = (*ready)["ingest"];
+    publish = (*ready)["publish"];
+    control_endpoint = (*ready)["control"];
+  } else {
+    ingest = *args.Get("via");
+    publish = *args.Get("subscribe");
+    control_endpoint = args.GetOr("control", "");
+  }
+
+  streaming::StreamInfo info;
+  info.stream_id = "bench-" + std::to_string(getpid());
+  info.labels = motion.labels;
+  info.rate_hz = described_rate;
+  info.source = "mend bench " + args.positional()[0];
+  const uint64_t epoch = static_cast<uint64_t>(RealtimeNowNs());
+
+  client::SubscriberOptions sub_options;
+  sub_options.receive_high_water_mark = 1'000'000;
+  auto sub = client::Subscriber::Connect(publish, info.stream_id, sub_options);
+  if (!sub.ok()) return Fail(sub.status().ToString());
+  client::ProducerOptions producer_options;
+  producer_options.send_high_water_mark = 100'000;
+  producer_options.linger_ms = 10000;
+  auto producer = client::Producer::Connect(ingest, producer_options);
+  if (!producer.ok()) return Fail(producer.status().ToString());
+
+  // Handshake: PUB/SUB drops what is published before the subscription
+  // reaches mendd, so repeat the description until it comes back.
+  client::PublishEvent event;
+  bool described = false;
+  for (int attempt = 0; attempt < 40 && !described; ++attempt) {
+    if (auto r = producer->SendDescription(info, epoch); !r.ok()) return Fail(r.status().ToString());
+    const auto until = std::chrono::steady_clock::now() + 250ms;
+    while (!described && std::chrono::steady_clock::now() < until) {
+      auto got = sub->ReceiveInto(50ms, &event);
+      if (got.ok() && *got && event.description()) described = true;
+    }
+  }
+  if (!described) return Fail("mendd never published the stream's description (is it running?)");
+
+  // The producer thread.
+  std::atomic<bool> send_failed{false};
+  std::atomic<int64_t> first_send_ns{0};
+  std::thread sender([&] {
+    const auto start = std::chrono::steady_clock::now();
+    first_send_ns = RealtimeNowNs();
+    for (long long i = 0; i < frames; ++i) {
+      if (rate_hz > 0) {
+        std::this_thread::sleep_until(
+            start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                        std::chrono::duration<double>(double(i) / rate_hz)));
+      }
+      streaming::Frame f = motion.FrameAt(static_cast<int>(i % motion.frame_count()));
+      f.sequence = static_cast<uint64_t>(i);
+      f.capture_time_ns = static_cast<int64_t>(double(i) * 1e9 / described_rate);
+      for (;;) {
+        auto r = producer->SendFrame(info.stream_id, epoch, f);
+        if (!r.ok()) {
+          send_failed = true;
+          return;
+        }
+        if (r->has_value()) break;
+      }
+    }
+    (void)producer->SendEnd(info.stream_id, epoch, static_cast<uint64_t>(frames - 1));
+  });
+
+  std::vector<Sample> samples;
+  samples.reserve(static_cast<size_t>(frames));
+  uint64_t received = 0;
+  int64_t last_receive_ns = 0;
+  bool ended = false;
+  auto last_message = std::chrono::steady_clock::now();
+  while (!ended) {
+    auto got = sub->ReceiveInto(100ms, &event);
+    if (!got.ok()) continue;
+    if (!*got) {
+      if (send_failed || std::chrono::steady_clock::now() - last_message > 10s) break;
+      continue;
+    }
+    last_message = std::chrono::steady_clock::now();
+    if (const auto* f = event.frame()) {
+      ++received;
+      last_receive_ns = event.receive_time_ns;
+      if (f->frame.input.sequence < static_cast<uint64_t>(warmup)) continue;
+      samples.push_back(Sample{f->timing.publish_time_ns - f->timing.receive_time_ns,
+                               event.receive_time_ns - f->send_time_ns, f->timing.decode_ns,
+                               f->timing.fill_ns, f->timing.encode_ns});
+    } else if (event.ended()) {
+      ended = true;
+    }
+  }
+  sender.join();
+  if (send_failed) return Fail("sending failed");
+
+  // mendd's own view.
+  std::string daemon_json;
+  std::string daemon_text;
+  if (!control_endpoint.empty()) {
+    auto control = client::ControlClient::Connect(control_endpoint);
+    if (control.ok()) {
+      auto status = control->Status(info.stream_id);
+      if (status.ok() && status->streams_size() == 1) {
+        const auto& s = status->streams(0);
+        const auto& l = s.added_latency();
+        uint64_t rejects = 0;
+        for (const auto& r : s.rejects()) rejects += r.count();
+        daemon_json = ",\"mendd_status\":{\"frames_in\":" + std::to_string(s.frames_in()) +
+                      ",\"frames_out\":" + std::to_string(s.frames_out()) +
+                      ",\"rejects\":" + std::to_string(rejects) +
+                      ",\"deadline_missed\":" + std::to_string(s.deadline_missed()) +
+                      ",\"added_latency_p50_us\":" + JsonNumber(l.p50_ns() / 1e3) +
+                      ",\"added_latency_p99_us\":" + JsonNumber(l.p99_ns() / 1e3) +
+                      ",\"added_latency_p999_us\":" + JsonNumber(l.p999_ns() / 1e3) +
+                      ",\"added_latency_max_us\":" + JsonNumber(l.max_ns() / 1e3) + "}";
+        char buffer[256];
+        std::snprintf(buffer, sizeof(buffer),
+                      "mendd status: %llu in, %llu out, %llu rejects, %llu deadline missed; its own "
+                      "histogram: p50 %.1f us, p99 %.1f us, p99.9 %.1f us",
+                      static_cast<unsigned long long>(s.frames_in()),
+                      static_cast<unsigned long long>(s.frames_out()),
+                      static_cast<unsigned long long>(rejects),
+                      static_cast<unsigned long long>(s.deadline_missed()), l.p50_ns() / 1e3,
+                      l.p99_ns() / 1e3, l.p999_ns() / 1e3);
+        daemon_text = buffer;
+      }
+    }
+  }
+  int daemon_exit = 0;
+  if (daemon) {
+    auto code = daemon->Stop(SIGTERM, 10s);
+    daemon_exit = code.ok() ? *code : -1;
+  }
+
+  std::vector<int64_t> added, e2e, decode, fill, encode;
+  for (const Sample& s : samples) {
+    added.push_back(s.added_ns);
+    e2e.push_back(s.end_to_end_ns);
+    decode.push_back(s.decode_ns);
+    fill.push_back(s.fill_ns);
+    encode.push_back(s.encode_ns);
+  }
+  const auto added_s = Summarize(added), e2e_s = Summarize(e2e), decode_s = Summarize(decode),
+             fill_s = Summarize(fill), encode_s = Summarize(encode);
+  const double span_s = double(last_receive_ns - first_send_ns.load()) / 1e9;
+  const double throughput = span_s > 0 ? double(received) / span_s : 0.0;
+  const Machine machine = DescribeMachine();
+  const int lookahead_frames = streaming::FramesForMilliseconds(lookahead_ms, described_rate);
+
+  if (args.Has("json")) {
+    std::string j = "{\"machine\":" + machine.Json() + ",\"file\":" + JsonString(args.positional()[0]) +
+                    ",\"markers\":" + std::to_string(markers) + ",\"rate_hz\":" + JsonNumber(rate_hz) +
+                    ",\"lookahead_ms\":" + JsonNumber(lookahead_ms) +
+                    ",\"lookahead_frames\":" + std::to_string(lookahead_frames) +
+                    ",\"frames_sent\":" + std::to_string(frames) +
+                    ",\"frames_received\":" + std::to_string(received) +
+                    ",\"frames_measured\":" + std::to_string(samples.size()) +
+                    ",\"ended\":" + (ended ? "true" : "false") +
+                    ",\"throughput_fps\":" + JsonNumber(throughput) +
+                    ",\"mendd_added_latency\":" + added_s.Json() +
+                    ",\"producer_to_subscriber_latency\":" + e2e_s.Json() +
+                    ",\"stages\":{\"decode\":" + decode_s.Json() + ",\"fill\":" + fill_s.Json() +
+                    ",\"encode\":" + encode_s.Json() + "}" + daemon_json +
+                    ",\"daemon_exit_code\":" + std::to_string(daemon_exit) + "}\n";
+    std::fputs(j.c_str(), stdout);
+  } else {
+    std::printf("machine: %s, %d cores\n", machine.cpu_model.c_str(), machine.cores);
+    std::printf("stream: %s, %lld markers, %lld frames at %s, lookahead %g ms (%d frames)\n",
+                args.positional()[0].c_str(), markers, frames,
+                rate_hz > 0 ? (JsonNumber(rate_hz) + " Hz").c_str() : "full speed", lookahead_ms,
+                lookahead_frames);
+    std::printf("received %llu of %lld frames%s; throughput %.0f frames/s\n",
+                static_cast<unsigned long long>(received), frames, ended ? "" : " (no end of stream)",
+                throughput);
+    std::printf("latency added by mendd (publish - receive): %s\n", added_s.Text().c_str());
+    std::printf("latency producer -> subscriber:             %s\n", e2e_s.Text().c_str());
+    std::printf("stage decode: %s\n", decode_s.Text().c_str());
+    std::printf("stage fill:   %s\n", fill_s.Text().c_str());
+    std::printf("stage encode: %s\n", encode_s.Text().c_str());
+    if (!daemon_text.empty()) std::printf("%s\n", daemon_text.c_str());
+  }
+  return received == static_cast<uint64_t>(frames) ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace mend::tool
+
+MEND_COMMAND(bench, "end-to-end latency through a real mendd on loopback", mend::tool::RunBench,
+             "json");

@@ -1,0 +1,115 @@
+#include "server/config.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+namespace mend::server {
+namespace {
+
+std::vector<std::string> Endpoints() {
+  return {"--ingest", "tcp://127.0.0.1:7001", "--publish", "tcp://127.0.0.1:7002", "--control",
+          "tcp://127.0.0.1:7003"};
+}
+
+TEST(DaemonConfig, ParsesFlagsBothForms) {
+  auto args = Endpoints();
+  args.insert(args.end(), {"--lookahead-ms", "25", "--reorder-frames=2", "--log-level", "warn"});
+  auto parsed = ParseDaemonArgs(args);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(parsed->config.ingest_endpoint, "tcp://127.0.0.1:7001");
+  EXPECT_DOUBLE_EQ(parsed->config.lookahead_ms, 25);
+  EXPECT_EQ(parsed->config.reorder_frames, 2);
+  EXPECT_EQ(parsed->config.log_level, "warn");
+}
+
+TEST(DaemonConfig, MissingEndpointIsNamed) {
+  auto parsed = ParseDaemonArgs({"--ingest", "tcp://127.0.0.1:7001"});
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_NE(parsed.status().message().find("publish"), std::string::npos);
+}
+
+TEST(DaemonConfig, BadValuesNameTheSetting) {
+  struct Case {
+    std::vector<std::string> extra;
+    std::string expect;
+  };
+  for (const Case& c : std::vector<Case>{{{"--lookahead-ms", "-1"}, "lookahead-ms"},
+                                         {{"--lookahead-ms", "soon"}, "lookahead-ms"},
+                                         {{"--idle-timeout-ms", "1"}, "idle-timeout-ms"},
+                                         {{"--workers", "0"}, "workers"},
+                                         {{"--max-message-bytes", "10"}, "max-message-bytes"},
+                                         {{"--method", "magic"}, "method"},
+                                         {{"--log-level", "loud"}, "log-level"},
+                                         {{"--bogus", "1"}, "bogus"},
+                                         {{"--publish", "http://x"}, "publish"}}) {
+    auto args = Endpoints();
+    args.insert(args.end(), c.extra.begin(), c.extra.end());
+    auto parsed = ParseDaemonArgs(args);
+    ASSERT_FALSE(parsed.ok()) << c.expect;
+    EXPECT_NE(parsed.status().message().find(c.expect), std::string::npos)
+        << parsed.status().message();
+  }
+}
+
+TEST(DaemonConfig, SameEndpointTwiceIsRefused) {
+  auto parsed = ParseDaemonArgs({"--ingest", "tcp://127.0.0.1:7001", "--publish",
+                                 "tcp://127.0.0.1:7001", "--control", "tcp://127.0.0.1:7003"});
+  EXPECT_FALSE(parsed.ok());
+}
+
+TEST(DaemonConfig, ConfigFileWithFlagsOverriding) {
+  const std::string path = ::testing::TempDir() + "/mendd_config_test.conf";
+  {
+    std::ofstream out(path);
+    out << "# a comment\n"
+           "ingest = tcp://127.0.0.1:7101\n"
+           "publish=tcp://127.0.0.1:7102\n"
+           "control = tcp://127.0.0.1:7103   # trailing comment\n"
+           "lookahead_ms = 40\n"
+           "\n"
+           "window-ms = 2000\n";
+  }
+  auto parsed = ParseDaemonArgs({"--config", path, "--lookahead-ms", "10"});
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(parsed->config.publish_endpoint, "tcp://127.0.0.1:7102");
+  EXPECT_DOUBLE_EQ(parsed->config.lookahead_ms, 10);
+  EXPECT_DOUBLE_EQ(parsed->config.window_ms, 2000);
+}
+
+TEST(DaemonConfig, ConfigFileErrorsNameFileAndLine) {
+  DaemonConfig c;
+  Status s = ApplyConfigText("ingest = tcp://127.0.0.1:1\nreorder-frames = many\n", "x.conf", &c);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("x.conf:2"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("reorder-frames"), std::string::npos) << s.message();
+  s = ApplyConfigText("just words\n", "y.conf", &c);
+  EXPECT_NE(s.message().find("y.conf:1"), std::string::npos) << s.message();
+}
+
+TEST(DaemonConfig, MissingConfigFileIsNotFound) {
+  auto parsed = ParseDaemonArgs({"--config", "/nonexistent/mendd.conf"});
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_EQ(parsed.status().code(), StatusCode::kNotFound);
+}
+
+TEST(DaemonConfig, SessionOptionsFromMilliseconds) {
+  DaemonConfig c;
+  c.lookahead_ms = 100;
+  c.window_ms = 2000;
+  auto o = c.SessionOptionsForRate(120);
+  ASSERT_TRUE(o.ok()) << o.status().ToString();
+  EXPECT_EQ(o->lookahead_frames, 12);
+  EXPECT_EQ(o->window_frames, 240);
+  EXPECT_FALSE(c.SessionOptionsForRate(0).ok());
+}
+
+TEST(DaemonConfig, UsageListsEverySetting) {
+  const std::string usage = DaemonUsage();
+  for (const char* name : {"--ingest", "--publish", "--control", "--lookahead-ms", "--config",
+                           "--idle-timeout-ms", "--max-message-bytes", "--reorder-frames"})
+    EXPECT_NE(usage.find(name), std::string::npos) << name;
+}
+
+}  // namespace
+}  // namespace mend::server

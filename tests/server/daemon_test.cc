@@ -1,0 +1,220 @@
+// The daemon in process, on real loopback sockets, driven by the client
+// library: the wiring (ingest thread, strands, publisher, control) end to end.
+#include "server/daemon.h"
+
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "client/control_client.h"
+#include "client/producer.h"
+#include "client/subscriber.h"
+#include "proto/codec.h"
+
+namespace mend::server {
+namespace {
+
+using namespace std::chrono_literals;
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    config_.ingest_endpoint = "tcp://127.0.0.1:*";
+    config_.publish_endpoint = "tcp://127.0.0.1:*";
+    config_.control_endpoint = "tcp://127.0.0.1:*";
+    config_.log_level = "warn";
+  }
+  void StartDaemon() {
+    daemon_ = std::make_unique<Daemon>(config_);
+    Status started = daemon_->Start();
+    ASSERT_TRUE(started.ok()) << started.ToString();
+    thread_ = std::thread([this] { (void)daemon_->Run(false); });
+  }
+  void TearDown() override {
+    if (daemon_) daemon_->RequestStop();
+    if (thread_.joinable()) thread_.join();
+  }
+
+  static streaming::StreamInfo Info(const std::string& id, int markers) {
+    streaming::StreamInfo info;
+    info.stream_id = id;
+    info.rate_hz = 100;
+    for (int m = 0; m < markers; ++m) info.labels.push_back("M" + std::to_string(m));
+    return info;
+  }
+  static streaming::Frame MakeFrame(uint64_t q, int markers) {
+    streaming::Frame f;
+    f.sequence = q;
+    f.capture_time_ns = int64_t(q) * 10'000'000;
+    f.position_mm.resize(3 * markers);
+    f.observed.assign(markers, 1);
+    for (int i = 0; i < 3 * markers; ++i) f.position_mm[i] = float(100.0 * i + 0.25 * double(q));
+    if (q % 7 == 3) {
+      f.observed[1] = 0;
+      f.position_mm.segment<3>(3).setZero();
+    }
+    return f;
+  }
+
+  // Waits until the subscriber sees `id`'s description (resending it: PUB/SUB
+  // drops what is published before the subscription arrives).
+  static void Handshake(client::Producer& producer, client::Subscriber& sub,
+                        const streaming::StreamInfo& info, uint64_t epoch) {
+    for (int attempt = 0; attempt < 50; ++attempt) {
+      ASSERT_TRUE(producer.SendDescription(info, epoch).ok());
+      auto event = sub.Receive(100ms);
+      ASSERT_TRUE(event.ok());
+      while (event.ok() && *event) {
+        if ((*event)->description()) return;
+        event = sub.Receive(0ms);
+      }
+      std::this_thread::sleep_for(1100ms);  // republish is rate limited to 1/s
+    }
+    FAIL() << "no description came back";
+  }
+
+  DaemonConfig config_;
+  std::unique_ptr<Daemon> daemon_;
+  std::thread thread_;
+};
+
+TEST_F(DaemonTest, ReplaysAStreamCompletelyInOrder) {
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  ASSERT_TRUE(producer.ok());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish(), "walk");
+  ASSERT_TRUE(sub.ok());
+  const auto info = Info("walk", 5);
+  Handshake(*producer, *sub, info, 1);
+  constexpr int kFrames = 300;
+  for (int q = 0; q < kFrames; ++q) ASSERT_TRUE(producer->SendFrame("walk", 1, MakeFrame(q, 5)).ok());
+  ASSERT_TRUE(producer->SendEnd("walk", 1, kFrames - 1).ok());
+  std::vector<uint64_t> got;
+  bool ended = false;
+  while (!ended) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok());
+    ASSERT_TRUE(event->has_value()) << "timed out after " << got.size() << " frames";
+    if (const auto* f = (*event)->frame()) {
+      const auto expect = MakeFrame(f->frame.input.sequence, 5);
+      for (int m = 0; m < 5; ++m) {
+        if (!expect.observed[m]) continue;
+        for (int c = 0; c < 3; ++c)
+          ASSERT_EQ(f->frame.position_mm[3 * m + c], expect.position_mm[3 * m + c]);
+      }
+      EXPECT_GT(f->timing.publish_time_ns, 0);
+      EXPECT_GE(f->timing.publish_time_ns, f->timing.receive_time_ns);
+      got.push_back(f->frame.input.sequence);
+    } else if (const auto* e = (*event)->ended()) {
+      EXPECT_EQ(e->reason, "end of stream");
+      EXPECT_EQ(e->frames_published, uint64_t(kFrames));
+      ended = true;
+    }
+  }
+  ASSERT_EQ(got.size(), size_t(kFrames));
+  for (int q = 0; q < kFrames; ++q) EXPECT_EQ(got[q], uint64_t(q));
+
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  ASSERT_TRUE(control.ok());
+  auto status = control->Status("walk");
+  ASSERT_TRUE(status.ok()) << status.status().ToString();
+  ASSERT_EQ(status->streams_size(), 1);
+  const auto& s = status->streams(0);
+  EXPECT_EQ(s.frames_in(), uint64_t(kFrames));
+  EXPECT_EQ(s.frames_out(), uint64_t(kFrames));
+  EXPECT_EQ(s.added_latency().count(), uint64_t(kFrames));
+  EXPECT_EQ(s.state(), "ended");
+  EXPECT_FALSE(control->Status("nope").ok());
+}
+
+TEST_F(DaemonTest, CountsMalformedAndUnknownWithoutDisturbingAStream) {
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  ASSERT_TRUE(producer.ok());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish(), "a");
+  ASSERT_TRUE(sub.ok());
+  const auto info = Info("a", 4);
+  Handshake(*producer, *sub, info, 3);
+  const std::string junk = "\xff\xff\xff not a protobuf";
+  for (int q = 0; q < 50; ++q) {
+    ASSERT_TRUE(producer->SendFrame("a", 3, MakeFrame(q, 4)).ok());
+    ASSERT_TRUE(producer->SendRaw(junk.data(), junk.size()).ok());
+    ASSERT_TRUE(producer->SendFrame("other", 3, MakeFrame(q, 4)).ok());
+    ASSERT_TRUE(producer->SendFrame("a", 3, MakeFrame(q, 6)).ok());  // wrong marker count
+  }
+  ASSERT_TRUE(producer->SendEnd("a", 3, 49).ok());
+  int frames = 0;
+  for (;;) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value());
+    if ((*event)->frame()) ++frames;
+    if ((*event)->ended()) break;
+  }
+  EXPECT_EQ(frames, 50);
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  auto status = control->Status("");
+  ASSERT_TRUE(status.ok());
+  std::map<std::string, uint64_t> global;
+  for (const auto& r : status->rejects()) global[r.cause()] = r.count();
+  EXPECT_EQ(global["malformed"], 50u);
+  EXPECT_EQ(global["unknown_stream"], 50u);
+  ASSERT_EQ(status->streams_size(), 1);
+  std::map<std::string, uint64_t> per_stream;
+  for (const auto& r : status->streams(0).rejects()) per_stream[r.cause()] = r.count();
+  EXPECT_EQ(per_stream["marker_count"], 50u);
+  EXPECT_EQ(status->streams(0).frames_out(), 50u);
+}
+
+TEST_F(DaemonTest, StopDrainsHeldFrames) {
+  config_.lookahead_ms = 100;  // 10 frames held
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish(), "d");
+  ASSERT_TRUE(producer.ok() && sub.ok());
+  Handshake(*producer, *sub, Info("d", 3), 1);
+  for (int q = 0; q < 30; ++q) ASSERT_TRUE(producer->SendFrame("d", 1, MakeFrame(q, 3)).ok());
+  // Wait until the 20 releasable frames are out, then stop: the 10 held follow.
+  int frames = 0;
+  while (frames < 20) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value());
+    if ((*event)->frame()) ++frames;
+  }
+  daemon_->RequestStop();
+  std::string reason;
+  for (;;) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value());
+    if ((*event)->frame()) ++frames;
+    if (const auto* e = (*event)->ended()) {
+      reason = e->reason;
+      break;
+    }
+  }
+  EXPECT_EQ(frames, 30);
+  EXPECT_EQ(reason, "shutdown");
+}
+
+TEST_F(DaemonTest, ResetOverControlFlushesTheStream) {
+  config_.lookahead_ms = 100;
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish(), "r");
+  ASSERT_TRUE(producer.ok() && sub.ok());
+  Handshake(*producer, *sub, Info("r", 3), 1);
+  for (int q = 0; q < 15; ++q) ASSERT_TRUE(producer->SendFrame("r", 1, MakeFrame(q, 3)).ok());
+  int frames = 0;
+  while (frames < 5) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value());
+    if ((*event)->frame()) ++frames;
+  }
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  auto reset = control->Reset("r");
+  ASSERT_TRUE(reset.ok()) << reset.status().ToString();
+  EXPECT_EQ(reset->frames_flushed(), 10u);
+  EXPECT_FALSE(control->Reset("unknown").ok());
+}
+
+}  // namespace
+}  // namespace mend::server

@@ -1,0 +1,410 @@
+#include "server/stream_processor.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "streaming/session_timing.h"
+
+namespace mend::server {
+namespace {
+
+using streaming::Frame;
+using streaming::MarkerState;
+using streaming::RepairedFrame;
+using streaming::StreamInfo;
+
+// Collects what a processor publishes; runs solves at once.
+class RecordingSink : public StreamSink {
+ public:
+  bool Publish(OutboundMessage m) override {
+    if (full) return false;
+    messages.push_back(std::move(m));
+    return true;
+  }
+  void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) override {
+    job->Run();
+    solves.emplace_back(std::move(job), generation);
+  }
+  std::vector<uint64_t> FrameSequences() const {
+    std::vector<uint64_t> out;
+    for (const auto& m : messages)
+      if (m.kind == OutboundMessage::Kind::kFrame) out.push_back(m.frame.input.sequence);
+    return out;
+  }
+  const OutboundMessage* Last(OutboundMessage::Kind kind) const {
+    for (auto it = messages.rbegin(); it != messages.rend(); ++it)
+      if (it->kind == kind) return &*it;
+    return nullptr;
+  }
+  bool full = false;
+  std::vector<OutboundMessage> messages;
+  std::vector<std::pair<std::unique_ptr<streaming::WindowSolveJob>, uint64_t>> solves;
+};
+
+constexpr int kMarkers = 6;
+constexpr double kRate = 100.0;
+
+IngestedDescription Description(uint64_t epoch, int markers = kMarkers) {
+  IngestedDescription d;
+  d.epoch = epoch;
+  d.info.stream_id = "s";
+  d.info.rate_hz = kRate;
+  for (int m = 0; m < markers; ++m) d.info.labels.push_back("M" + std::to_string(m));
+  return d;
+}
+
+// A rigid body of kMarkers markers turning slowly; marker 2 missing in
+// frames 40..59.
+IngestedFrame MakeFrame(uint64_t sequence, uint64_t epoch = 1, int markers = kMarkers) {
+  IngestedFrame f;
+  f.epoch = epoch;
+  f.frame.sequence = sequence;
+  f.frame.capture_time_ns = static_cast<int64_t>(sequence) * 10'000'000;
+  f.frame.position_mm.resize(3 * markers);
+  f.frame.observed.assign(markers, 1);
+  const double a = 0.01 * double(sequence);
+  for (int m = 0; m < markers; ++m) {
+    const double r = 100.0 + 20.0 * m, z = 30.0 * (m % 3);
+    f.frame.position_mm.segment<3>(3 * m) << r * std::cos(a + m), r * std::sin(a + m), z + m;
+  }
+  if (sequence >= 40 && sequence < 60 && markers > 2) {
+    f.frame.observed[2] = 0;
+    f.frame.position_mm.segment<3>(6).setZero();
+  }
+  f.receive_time_ns = 1000 + static_cast<int64_t>(sequence);
+  return f;
+}
+
+StreamProcessorOptions Options(double lookahead_ms = 0, int reorder = 4) {
+  StreamProcessorOptions o;
+  o.reorder_frames = reorder;
+  o.idle_timeout_ns = 1'000'000'000;
+  o.log_interval_ns = 1'000'000'000;
+  o.session_options = [lookahead_ms](double rate) {
+    streaming::SessionTiming t;
+    t.lookahead_ms = lookahead_ms;
+    t.window_ms = 2000;
+    return streaming::SessionOptionsFromTiming(rate, t);
+  };
+  return o;
+}
+
+struct Fixture {
+  explicit Fixture(StreamProcessorOptions options = Options(),
+                   SessionFactory factory = DefaultSessionFactory())
+      : metrics(std::make_shared<StreamMetrics>("s")),
+        processor("s", std::move(options), std::move(factory), &sink, metrics) {}
+  uint64_t Reject(const std::string& cause) const { return RejectsOf(metrics->Snapshot(), cause); }
+  RecordingSink sink;
+  std::shared_ptr<StreamMetrics> metrics;
+  StreamProcessor processor;
+};
+
+TEST(StreamProcessor, PublishesEveryFrameOnceInOrderWithObservedValuesUnchanged) {
+  for (double lookahead_ms : {0.0, 50.0}) {
+    Fixture fx(Options(lookahead_ms));
+    fx.processor.OnDescription(Description(1), 0);
+    std::vector<IngestedFrame> sent;
+    for (uint64_t q = 0; q < 200; ++q) {
+      sent.push_back(MakeFrame(q));
+      fx.processor.OnFrame(MakeFrame(q), 0);
+    }
+    fx.processor.OnEnd(1, 199, 0);
+    std::vector<uint64_t> expect(200);
+    for (uint64_t q = 0; q < 200; ++q) expect[q] = q;
+    ASSERT_EQ(fx.sink.FrameSequences(), expect) << lookahead_ms;
+    size_t i = 0;
+    for (const auto& m : fx.sink.messages) {
+      if (m.kind != OutboundMessage::Kind::kFrame) continue;
+      const Frame& in = sent[i++].frame;
+      for (int k = 0; k < kMarkers; ++k) {
+        if (!in.observed[k]) {
+          EXPECT_NE(m.frame.state[k], MarkerState::kObserved);
+          continue;
+        }
+        EXPECT_EQ(m.frame.state[k], MarkerState::kObserved);
+        for (int c = 0; c < 3; ++c)
+          ASSERT_EQ(m.frame.position_mm[3 * k + c], in.position_mm[3 * k + c]);
+      }
+    }
+    const auto* ended = fx.sink.Last(OutboundMessage::Kind::kEnded);
+    ASSERT_NE(ended, nullptr);
+    EXPECT_EQ(ended->reason, "end of stream");
+    EXPECT_EQ(ended->frames_published, 200u);
+    const auto stats = fx.metrics->Snapshot();
+    EXPECT_EQ(stats.frames_in, 200u);
+    EXPECT_EQ(stats.markers_filled + stats.markers_predicted + stats.markers_unrecoverable, 20u);
+    EXPECT_EQ(stats.state, StreamState::kEnded);
+    EXPECT_EQ(stats.lookahead_frames, lookahead_ms == 0 ? 0 : 5);
+  }
+}
+
+TEST(StreamProcessor, LookaheadHoldsFramesUntilTheirFutureArrives) {
+  Fixture fx(Options(30.0));  // 3 frames at 100 Hz
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 3; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  EXPECT_TRUE(fx.sink.FrameSequences().empty());
+  fx.processor.OnFrame(MakeFrame(3), 0);
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0}));
+  EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kFrame)->held_frames, 3u);
+}
+
+TEST(StreamProcessor, RejectsAndCountsBadFramesWithoutAffectingGoodOnes) {
+  Fixture fx;
+  fx.processor.OnFrame(MakeFrame(0), 0);  // before the description
+  EXPECT_EQ(fx.Reject("unknown_stream"), 1u);
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  fx.processor.OnFrame(MakeFrame(1, /*epoch=*/7), 0);
+  fx.processor.OnFrame(MakeFrame(1, 1, kMarkers + 1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);  // duplicate
+  fx.processor.OnFrame(MakeFrame(1), 0);
+  IngestedFrame bad_residuals = MakeFrame(2);
+  bad_residuals.frame.residual_mm = Eigen::VectorXd::Zero(2);
+  fx.processor.OnFrame(bad_residuals, 0);
+  fx.processor.OnFrame(MakeFrame(2), 0);
+  EXPECT_EQ(fx.Reject("wrong_epoch"), 1u);
+  EXPECT_EQ(fx.Reject("marker_count"), 2u);
+  EXPECT_EQ(fx.Reject("duplicate"), 1u);
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 1, 2}));
+  EXPECT_EQ(fx.metrics->Snapshot().frames_in, 3u);
+}
+
+TEST(StreamProcessor, ReordersAndCountsGapsAndLateFrames) {
+  Fixture fx(Options(0, /*reorder=*/2));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q : {0, 2, 1, 3, 6, 7, 8, 4}) fx.processor.OnFrame(MakeFrame(q), 0);
+  // 4 and 5 were given up when 8 arrived (third held frame); 4 is then too late.
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 1, 2, 3, 6, 7, 8}));
+  const auto s = fx.metrics->Snapshot();
+  EXPECT_EQ(s.sequence_gaps, 2u);
+  EXPECT_EQ(RejectsOf(s, "too_late"), 1u);
+  EXPECT_EQ(s.frames_in, 7u);
+}
+
+TEST(StreamProcessor, NewEpochFlushesHeldFramesThenEndsAndRestarts) {
+  Fixture fx(Options(50.0));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 20; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 15u);
+  fx.processor.OnDescription(Description(2), 0);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 20u);
+  const auto* ended = fx.sink.Last(OutboundMessage::Kind::kEnded);
+  ASSERT_NE(ended, nullptr);
+  EXPECT_EQ(ended->reason, "new epoch");
+  EXPECT_EQ(ended->epoch, 1u);
+  EXPECT_EQ(ended->frames_published, 20u);
+  EXPECT_EQ(fx.sink.messages.back().kind, OutboundMessage::Kind::kDescription);
+  EXPECT_EQ(fx.sink.messages.back().epoch, 2u);
+  // The new epoch restarts sequence numbers; old-epoch stragglers are refused.
+  fx.processor.OnFrame(MakeFrame(0, 2), 0);
+  fx.processor.OnFrame(MakeFrame(20, 1), 0);
+  EXPECT_EQ(fx.Reject("wrong_epoch"), 1u);
+  EXPECT_EQ(fx.Reject("duplicate"), 0u);
+  EXPECT_EQ(fx.metrics->Snapshot().epochs, 2u);
+}
+
+TEST(StreamProcessor, DescriptionChangingMarkersMidEpochIsRejected) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  fx.processor.OnDescription(Description(1, kMarkers + 2), 0);
+  EXPECT_EQ(fx.Reject("description_changed"), 1u);
+  fx.processor.OnFrame(MakeFrame(1), 0);
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 1}));
+}
+
+TEST(StreamProcessor, RepeatedDescriptionIsRepublishedAtMostOncePerSecond) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnDescription(Description(1), 500'000'000);
+  fx.processor.OnDescription(Description(1), 1'200'000'000);
+  int descriptions = 0;
+  for (const auto& m : fx.sink.messages) descriptions += m.kind == OutboundMessage::Kind::kDescription;
+  EXPECT_EQ(descriptions, 2);
+  EXPECT_EQ(fx.metrics->Snapshot().epochs, 1u);
+}
+
+TEST(StreamProcessor, FramesAfterEndAreRejectedUntilANewDescription) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  fx.processor.OnEnd(1, 0, 0);
+  fx.processor.OnFrame(MakeFrame(1), 0);
+  EXPECT_EQ(fx.Reject("after_end"), 1u);
+  fx.processor.OnDescription(Description(1), 0);  // same epoch, restarted
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 0}));
+}
+
+TEST(StreamProcessor, EndCountsFramesThatNeverCame) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  fx.processor.OnFrame(MakeFrame(1), 0);
+  fx.processor.OnEnd(1, 4, 0);
+  EXPECT_EQ(fx.metrics->Snapshot().sequence_gaps, 3u);
+}
+
+TEST(StreamProcessor, IdleTimeoutFlushesAndALaterFrameResumes) {
+  Fixture fx(Options(50.0));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnIdleCheck(500'000'000);  // not yet
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 5u);
+  fx.processor.OnIdleCheck(1'000'000'001);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 10u);
+  EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kEnded)->reason, "idle timeout");
+  EXPECT_EQ(fx.metrics->Snapshot().state, StreamState::kIdle);
+  fx.processor.OnFrame(MakeFrame(10), 2'000'000'000);
+  EXPECT_EQ(fx.metrics->Snapshot().state, StreamState::kActive);
+  EXPECT_EQ(fx.sink.messages.back().kind, OutboundMessage::Kind::kDescription);
+  fx.processor.OnEnd(1, 10, 2'000'000'000);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 11u);
+}
+
+TEST(StreamProcessor, ShutdownFlushesHeldFrames) {
+  Fixture fx(Options(50.0));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnShutdown(0);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 10u);
+  EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kEnded)->reason, "shutdown");
+}
+
+TEST(StreamProcessor, ResetFlushesAndKeepsServing) {
+  Fixture fx(Options(50.0));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  EXPECT_EQ(fx.processor.OnReset(0), 5u);
+  for (uint64_t q = 10; q < 20; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnEnd(1, 19, 0);
+  std::vector<uint64_t> expect(20);
+  for (uint64_t q = 0; q < 20; ++q) expect[q] = q;
+  EXPECT_EQ(fx.sink.FrameSequences(), expect);
+}
+
+TEST(StreamProcessor, CountsCaptureTimeGoingBackwards) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  IngestedFrame back = MakeFrame(1);
+  back.frame.capture_time_ns = -5;
+  fx.processor.OnFrame(back, 0);
+  EXPECT_EQ(fx.Reject("time_backwards"), 1u);
+  EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 1}));
+}
+
+TEST(StreamProcessor, FullPublisherQueueIsCounted) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  fx.sink.full = true;
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  EXPECT_EQ(fx.Reject("publish_overflow"), 1u);
+}
+
+// A session that throws on its third push, or releases frames out of order.
+class BrokenSession : public streaming::Session {
+ public:
+  enum class Mode { kThrow, kSkip, kRefuse };
+  BrokenSession(StreamInfo info, streaming::SessionOptions options, Mode mode)
+      : info_(std::move(info)), options_(options), mode_(mode) {}
+  Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) override {
+    ++pushes_;
+    if (pushes_ == 3 && mode_ == Mode::kThrow) throw std::runtime_error("boom");
+    if (pushes_ == 3 && mode_ == Mode::kRefuse) return Status::Internal("no");
+    held_.push_back(frame);
+    if (held_.size() < 2) return Status::Ok();
+    // Releases the oldest; kSkip drops one on the floor at push 4.
+    if (mode_ == Mode::kSkip && pushes_ == 4) held_.erase(held_.begin());
+    ready->push_back(Repair(held_.front()));
+    held_.erase(held_.begin());
+    return Status::Ok();
+  }
+  void Flush(std::vector<RepairedFrame>* ready) override {
+    for (const Frame& f : held_) ready->push_back(Repair(f));
+    held_.clear();
+  }
+  void Reset() override { held_.clear(); }
+  std::unique_ptr<streaming::WindowSolveJob> TakeWindowSolve() override { return nullptr; }
+  void AdoptWindowSolve(std::unique_ptr<streaming::WindowSolveJob>) override {}
+  const streaming::SessionCounters& counters() const override { return counters_; }
+  const StreamInfo& info() const override { return info_; }
+  const streaming::SessionOptions& options() const override { return options_; }
+  int pending_frames() const override { return static_cast<int>(held_.size()); }
+
+ private:
+  static RepairedFrame Repair(const Frame& f) {
+    RepairedFrame r;
+    r.input = f;
+    r.position_mm = f.position_mm;
+    r.state.assign(f.observed.size(), MarkerState::kObserved);
+    r.error_mm = Eigen::VectorXf::Zero(static_cast<int>(f.observed.size()));
+    return r;
+  }
+  StreamInfo info_;
+  streaming::SessionOptions options_;
+  Mode mode_;
+  int pushes_ = 0;
+  std::vector<Frame> held_;
+  streaming::SessionCounters counters_;
+};
+
+SessionFactory BrokenFactory(BrokenSession::Mode mode, int* created) {
+  return [mode, created](const StreamInfo& info, const streaming::SessionOptions& options)
+             -> Result<std::unique_ptr<streaming::Session>> {
+    ++*created;
+    return std::unique_ptr<streaming::Session>(new BrokenSession(info, options, mode));
+  };
+}
+
+TEST(StreamProcessor, SessionThatThrowsIsIsolatedAndEveryFrameStillPublished) {
+  for (auto mode : {BrokenSession::Mode::kThrow, BrokenSession::Mode::kSkip,
+                    BrokenSession::Mode::kRefuse}) {
+    int created = 0;
+    Fixture fx(Options(), BrokenFactory(mode, &created));
+    fx.processor.OnDescription(Description(1), 0);
+    for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+    fx.processor.OnEnd(1, 9, 0);
+    std::vector<uint64_t> expect(10);
+    for (uint64_t q = 0; q < 10; ++q) expect[q] = q;
+    EXPECT_EQ(fx.sink.FrameSequences(), expect) << int(mode);
+    EXPECT_GE(fx.Reject("session_error"), 1u) << int(mode);
+    EXPECT_GE(created, 2) << int(mode);  // restarted
+    // Frames published unrepaired are marked.
+    bool marked = false;
+    for (const auto& m : fx.sink.messages)
+      if (m.kind == OutboundMessage::Kind::kFrame && m.frame.deadline_missed) marked = true;
+    EXPECT_TRUE(marked);
+  }
+}
+
+TEST(StreamProcessor, FactoryRefusalIsABadDescription) {
+  Fixture fx(Options(), [](const StreamInfo&, const streaming::SessionOptions&)
+                            -> Result<std::unique_ptr<streaming::Session>> {
+    return Status::InvalidArgument("nope");
+  });
+  fx.processor.OnDescription(Description(1), 0);
+  EXPECT_EQ(fx.Reject("bad_description"), 1u);
+  EXPECT_FALSE(fx.processor.has_description());
+  fx.processor.OnFrame(MakeFrame(0), 0);
+  EXPECT_EQ(fx.Reject("unknown_stream"), 1u);
+}
+
+TEST(StreamProcessor, SolveOfAReplacedSessionIsDiscarded) {
+  Fixture fx;
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 300 && fx.sink.solves.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  ASSERT_FALSE(fx.sink.solves.empty()) << "the session never scheduled a window solve";
+  auto [job, generation] = std::move(fx.sink.solves.front());
+  fx.sink.solves.clear();
+  fx.processor.OnDescription(Description(2), 0);  // new session
+  fx.processor.OnSolveDone(std::move(job), generation);  // must be ignored, not crash
+  fx.processor.OnFrame(MakeFrame(0, 2), 0);
+  EXPECT_EQ(fx.metrics->Snapshot().solves, 0u);
+}
+
+}  // namespace
+}  // namespace mend::server
