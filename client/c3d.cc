@@ -596,7 +596,8 @@ Result<std::string> WriteC3dToBytes(const streaming::Motion& motion, std::string
     return Status::InvalidArgument(who + ": rate_hz " + FormatExact(motion.rate_hz) +
                                    " cannot be written: C3D needs a positive frame rate");
   }
-  int width = 1;
+  // 32 characters, as Vicon and QTM write them, or wider for longer labels.
+  int width = 32;
   for (const auto& l : motion.labels) {
     if (l.size() > size_t(kMaxLabelBytes)) {
       return Status::InvalidArgument(who + ": label '" + l.substr(0, 32) + "...' has " +

@@ -447,39 +447,59 @@ TEST(C3dReader, MissingFileIsNotFound) {
   EXPECT_EQ(m.status().code(), StatusCode::kNotFound);
 }
 
-// Seeded mutations of the header and parameter section of every recording
-// and truncations at many lengths: each read must return (ok or an error)
-// without reading outside the buffer (the sanitizer build checks that).
+// A valid copy of a recording cut to its first `frames` frames (header,
+// POINT:FRAMES and TRIAL:ACTUAL_END_FIELD patched), small enough to read
+// thousands of times.
+std::string FirstFrames(const std::string& original, int frames) {
+  auto info = ReadC3dInfoFromBytes(AsBytes(original), "x.c3d");
+  EXPECT_TRUE(info.ok());
+  if (!info.ok()) return {};
+  const size_t frame_bytes = size_t(info->point_count) * 16;
+  std::string out = original.substr(0, (info->data_start_block - 1) * kBlock + frames * frame_bytes);
+  PutU16(&out, 8, static_cast<uint16_t>(info->first_frame + frames - 1));
+  if (const C3dParameter* p = info->Find("POINT", "FRAMES")) {
+    PutU16(&out, p->data_offset, static_cast<uint16_t>(frames));
+  }
+  if (const C3dParameter* p = info->Find("TRIAL", "ACTUAL_END_FIELD")) {
+    PutU16(&out, p->data_offset, static_cast<uint16_t>(info->first_frame + frames - 1));
+  }
+  return out;
+}
+
+// Seeded mutations of the header, parameter section and first data bytes
+// of real recordings, and truncations at many lengths: each read must return
+// (ok or an error) without reading outside the buffer (the sanitizer build
+// checks that).
 TEST(C3dReader, SurvivesMutatedAndTruncatedInput) {
   std::mt19937 rng(12345);
-  int errors = 0;
-  for (const char* file : {"85_02.c3d", "03_rolling.c3d"}) {
-    const std::string original = ReadAll(SharedData(file));
-    auto info = ReadC3dInfoFromBytes(AsBytes(original), file);
-    ASSERT_TRUE(info.ok());
-    const size_t head = (info->data_start_block - 1) * kBlock;
-    // The small file is read whole (mutations reach the point decoding); the
-    // large one only up to its first frames, to keep the test fast.
-    const bool whole = original.size() < 1000000;
-    const std::string small = whole ? original : original.substr(0, head + 4 * kBlock);
-    std::uniform_int_distribution<size_t> where(0, head - 1);
+  int errors = 0, oks = 0;
+  for (const char* file : {"85_02.c3d", "HDM_mm_01-02_03_120.c3d", "03_rolling.c3d"}) {
+    const std::string small = FirstFrames(ReadAll(SharedData(file)), 10);
+    auto base = ReadC3dFromBytes(AsBytes(small), file);
+    ASSERT_TRUE(base.ok()) << base.status().ToString();
+    ASSERT_EQ(base->frame_count(), 10);
+    std::uniform_int_distribution<size_t> where(0, small.size() - 1);
     std::uniform_int_distribution<int> value(0, 255);
-    for (int trial = 0; trial < 1000; ++trial) {
+    for (int trial = 0; trial < 1500; ++trial) {
       std::string bytes = small;
       const int flips = 1 + trial % 4;
       for (int i = 0; i < flips; ++i) bytes[where(rng)] = static_cast<char>(value(rng));
       auto m = ReadC3dFromBytes(AsBytes(bytes), file);
-      if (!m.ok()) {
+      if (m.ok()) {
+        ++oks;
+        EXPECT_EQ(m->marker_count(), static_cast<int>(m->position_mm.cols() / 3));
+      } else {
         ++errors;
-        EXPECT_FALSE(m.status().message().empty());
+        EXPECT_NE(m.status().message().find(file), std::string::npos);
       }
     }
-    for (size_t n = 0; n < head + 2 * kBlock; n += 37) {
-      auto m = ReadC3dFromBytes(AsBytes(original.substr(0, n)), file);
+    for (size_t n = 0; n < small.size(); n += 29) {
+      auto m = ReadC3dFromBytes(AsBytes(small.substr(0, n)), file);
       EXPECT_FALSE(m.ok()) << n;
     }
   }
   EXPECT_GT(errors, 0);
+  EXPECT_GT(oks, 0);
 }
 
 }  // namespace

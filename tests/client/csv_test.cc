@@ -157,5 +157,27 @@ TEST(CsvReader, MalformedFilesAreClearErrors) {
   ExpectCsvError(head + "0,1,1,2,3\n1,0,1,2,3\n", "does not increase");
 }
 
+// Seeded byte mutations of a real CSV: every read returns ok or an error,
+// never reads outside its input (checked by the sanitizer build).
+TEST(CsvReader, SurvivesMutatedInput) {
+  streaming::Motion m = ReadC3d("03_rolling.c3d");
+  m.position_mm.conservativeResize(12, Eigen::NoChange);
+  m.observed.conservativeResize(12, Eigen::NoChange);
+  auto text = WriteCsvToString(m, "m.csv");
+  ASSERT_TRUE(text.ok());
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<size_t> where(0, text->size() - 1);
+  const char alphabet[] = ",\n\r0123456789.-+eE nax_";
+  std::uniform_int_distribution<size_t> pick(0, sizeof(alphabet) - 2);
+  int errors = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::string bytes = *text;
+    for (int i = 0; i <= trial % 3; ++i) bytes[where(rng)] = alphabet[pick(rng)];
+    auto r = ReadCsvFromString(bytes, "m.csv");
+    if (!r.ok()) ++errors;
+  }
+  EXPECT_GT(errors, 0);
+}
+
 }  // namespace
 }  // namespace mend::client

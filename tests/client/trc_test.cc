@@ -1,6 +1,7 @@
 #include "client/trc.h"
 
 #include <cmath>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -138,6 +139,28 @@ TEST(TrcReader, TruncationBeforeTheLastRowIsAnError) {
     auto m = ReadTrcFromString(full.substr(0, n), "cut.trc");
     EXPECT_FALSE(m.ok()) << n;
   }
+}
+
+// Seeded byte mutations of a real TRC: every read returns ok or an error,
+// never reads outside its input (checked by the sanitizer build).
+TEST(TrcReader, SurvivesMutatedInput) {
+  streaming::Motion m = Rolling();
+  m.position_mm.conservativeResize(12, Eigen::NoChange);
+  m.observed.conservativeResize(12, Eigen::NoChange);
+  auto text = WriteTrcToString(m, "m.trc");
+  ASSERT_TRUE(text.ok());
+  std::mt19937 rng(6);
+  std::uniform_int_distribution<size_t> where(0, text->size() - 1);
+  const char alphabet[] = "\t\n\r0123456789.-+eE naXm";
+  std::uniform_int_distribution<size_t> pick(0, sizeof(alphabet) - 2);
+  int errors = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::string bytes = *text;
+    for (int i = 0; i <= trial % 3; ++i) bytes[where(rng)] = alphabet[pick(rng)];
+    auto r = ReadTrcFromString(bytes, "m.trc");
+    if (!r.ok()) ++errors;
+  }
+  EXPECT_GT(errors, 0);
 }
 
 }  // namespace
