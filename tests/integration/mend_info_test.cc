@@ -9,13 +9,13 @@
 
 namespace {
 
-struct Run {
+struct ToolRun {
   int exit_code = -1;
   std::string out;
 };
 
-Run RunTool(const std::string& args) {
-  Run r;
+ToolRun RunTool(const std::string& args) {
+  ToolRun r;
   const std::string command = std::string(MEND_TOOL_PATH) + " " + args + " 2>&1";
   FILE* p = ::popen(command.c_str(), "r");
   if (!p) return r;
@@ -36,7 +36,7 @@ void ExpectHas(const std::string& out, const std::string& needle) {
 }
 
 TEST(MendInfo, RollingRecordingGapReportMatchesTheDataReadme) {
-  const Run r = RunTool("info --json " + Shared("03_rolling.c3d"));
+  const ToolRun r = RunTool("info --json " + Shared("03_rolling.c3d"));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   ExpectHas(r.out, "\"frames\":2305,\"rate_hz\":175,");
   ExpectHas(r.out, "\"markers\":68,");
@@ -48,7 +48,7 @@ TEST(MendInfo, RollingRecordingGapReportMatchesTheDataReadme) {
 }
 
 TEST(MendInfo, HdmRecordingDropsItsThreeJunkChannels) {
-  Run r = RunTool("info --json " + Shared("HDM_mm_01-02_03_120.c3d"));
+  ToolRun r = RunTool("info --json " + Shared("HDM_mm_01-02_03_120.c3d"));
   ASSERT_EQ(r.exit_code, 0) << r.out;
   ExpectHas(r.out, "\"frames\":3990,\"rate_hz\":120,");
   ExpectHas(r.out, "\"channels\":44,\"markers\":41,");
@@ -61,7 +61,7 @@ TEST(MendInfo, HdmRecordingDropsItsThreeJunkChannels) {
 }
 
 TEST(MendInfo, BundledRecordingTextReport) {
-  const Run r = RunTool("info " + std::string(MEND_SOURCE_DIR) + "/data/85_02.c3d");
+  const ToolRun r = RunTool("info " + std::string(MEND_SOURCE_DIR) + "/data/85_02.c3d");
   ASSERT_EQ(r.exit_code, 0) << r.out;
   ExpectHas(r.out, "810 at 120 Hz (6.750 s)");
   ExpectHas(r.out, "markers       41");
@@ -69,7 +69,7 @@ TEST(MendInfo, BundledRecordingTextReport) {
 }
 
 TEST(MendInfo, BadFilesAndUsageFailWithAMessage) {
-  Run r = RunTool("info /nonexistent/x.c3d");
+  ToolRun r = RunTool("info /nonexistent/x.c3d");
   EXPECT_EQ(r.exit_code, 1);
   ExpectHas(r.out, "no such file");
   r = RunTool("info " + Shared("03_rolling_labels.xml"));
