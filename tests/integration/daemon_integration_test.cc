@@ -1,0 +1,482 @@
+// mendd as a real process on loopback, driven by the client library, the
+// `mend` tool and the Python subscriber: completeness, ordering, bit-for-bit
+// observed values, isolation under faults, drain on SIGTERM, and offline
+// fill == replay through the daemon.
+#include <signal.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <thread>
+
+#include <zmq.hpp>
+
+#include "client/control_client.h"
+#include "client/motion_io.h"
+#include "client/producer.h"
+#include "mendd_process.h"
+#include "stream_collector.h"
+#include "streaming/occlusion.h"
+
+namespace mend::integration {
+namespace {
+
+using namespace std::chrono_literals;
+using streaming::Motion;
+
+// Makes sure the collector's subscription reached mendd (PUB/SUB drops what
+// is published before): starts throwaway streams until one is seen.
+void Handshake(StreamCollector& collector, const std::string& ingest) {
+  auto producer = client::Producer::Connect(ingest);
+  ASSERT_TRUE(producer.ok());
+  streaming::StreamInfo probe;
+  probe.labels = {"a"};
+  probe.rate_hz = 100;
+  for (int i = 0; i < 200; ++i) {
+    probe.stream_id = "probe-" + std::to_string(i);
+    ASSERT_TRUE(producer->SendDescription(probe, 1).ok());
+    if (collector.WaitFor([](const auto& s) {
+          for (const auto& [id, st] : s)
+            if (id.rfind("probe-", 0) == 0 && st.descriptions > 0) return true;
+          return false;
+        }, 50ms))
+      return;
+  }
+  FAIL() << "the subscriber never saw mendd's messages";
+}
+
+// Sends `motion` as stream `id` at full speed (blocking sends: as fast as
+// mendd takes them), with an end of stream.
+void SendRecording(const std::string& ingest, const std::string& id, const Motion& motion,
+                   uint64_t epoch) {
+  client::ProducerOptions options;
+  options.linger_ms = 30000;
+  options.send_timeout_ms = 30000;
+  auto producer = client::Producer::Connect(ingest, options);
+  ASSERT_TRUE(producer.ok());
+  streaming::StreamInfo info;
+  info.stream_id = id;
+  info.labels = motion.labels;
+  info.rate_hz = motion.rate_hz;
+  auto r = producer->SendDescription(info, epoch);
+  ASSERT_TRUE(r.ok() && r->has_value());
+  for (int f = 0; f < motion.frame_count(); ++f) {
+    auto s = producer->SendFrame(id, epoch, motion.FrameAt(f));
+    ASSERT_TRUE(s.ok() && s->has_value()) << "frame " << f;
+  }
+  r = producer->SendEnd(id, epoch, static_cast<uint64_t>(motion.frame_count() - 1));
+  ASSERT_TRUE(r.ok() && r->has_value());
+}
+
+// Every frame exactly once, in order, observed values bit for bit (the file's
+// float32 values), missing ones never reported observed.
+void ExpectComplete(const CollectedStream& s, const Motion& motion, uint64_t epoch,
+                    const std::string& what) {
+  std::vector<const CollectedFrame*> frames;
+  for (const auto& f : s.frames)
+    if (f.epoch == epoch) frames.push_back(&f);
+  ASSERT_EQ(frames.size(), size_t(motion.frame_count())) << what;
+  for (int f = 0; f < motion.frame_count(); ++f) {
+    const CollectedFrame& c = *frames[size_t(f)];
+    ASSERT_EQ(c.sequence, uint64_t(f)) << what;
+    ASSERT_EQ(c.state.size(), size_t(motion.marker_count())) << what;
+    for (int m = 0; m < motion.marker_count(); ++m) {
+      if (motion.observed(f, m)) {
+        ASSERT_EQ(c.state[size_t(m)], streaming::MarkerState::kObserved) << what << " frame " << f;
+        for (int k = 0; k < 3; ++k)
+          ASSERT_EQ(c.position_mm[size_t(3 * m + k)],
+                    static_cast<float>(motion.position_mm(f, 3 * m + k)))
+              << what << " frame " << f << " marker " << m;
+      } else {
+        ASSERT_NE(c.state[size_t(m)], streaming::MarkerState::kObserved) << what << " frame " << f;
+      }
+    }
+  }
+  bool ended = false;
+  for (const auto& e : s.ends)
+    if (e.epoch == epoch && e.reason == "end of stream") {
+      ended = true;
+      EXPECT_EQ(e.frames_published, uint64_t(motion.frame_count())) << what;
+    }
+  EXPECT_TRUE(ended) << what;
+}
+
+mend::v1::StreamStats StatsOf(const Mendd& daemon, const std::string& id) {
+  auto control = client::ControlClient::Connect(daemon.control());
+  EXPECT_TRUE(control.ok());
+  auto status = control->Status(id);
+  EXPECT_TRUE(status.ok()) << status.status().ToString();
+  if (!status.ok() || status->streams_size() != 1) return {};
+  return status->streams(0);
+}
+
+const char* kRecordings[] = {"85_02.c3d", "HDM_mm_01-02_03_120.c3d", "03_rolling.c3d"};
+
+TEST(MenddIntegration, ReplayOfEachRecordingAtFullSpeedArrivesComplete) {
+  auto daemon = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  StreamCollector collector(daemon->publish());
+  ASSERT_TRUE(collector.ok());
+  Handshake(collector, daemon->ingest());
+  for (const char* file : kRecordings) {
+    auto motion = LoadForStreaming(SharedData(file));
+    ASSERT_TRUE(motion.ok()) << motion.status().ToString();
+    const std::string id = std::string("one-") + file;
+    SendRecording(daemon->ingest(), id, *motion, 11);
+    ASSERT_TRUE(collector.WaitForEnd(id, 120s)) << file;
+    ExpectComplete(collector.Snapshot()[id], *motion, 11, file);
+    const auto stats = StatsOf(*daemon, id);
+    EXPECT_EQ(stats.frames_in(), uint64_t(motion->frame_count())) << file;
+    EXPECT_EQ(stats.frames_out(), uint64_t(motion->frame_count())) << file;
+    EXPECT_EQ(stats.rejects_size(), 0) << file;
+    EXPECT_EQ(stats.sequence_gaps(), 0u) << file;
+  }
+  EXPECT_EQ(collector.errors(), 0u);
+}
+
+TEST(MenddIntegration, FourStreamsAtOnceAtFullSpeedArriveComplete) {
+  auto daemon = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  StreamCollector collector(daemon->publish());
+  Handshake(collector, daemon->ingest());
+  std::vector<std::pair<std::string, Motion>> streams;
+  const char* files[] = {"85_02.c3d", "HDM_mm_01-02_03_120.c3d", "03_rolling.c3d", "85_02.c3d"};
+  for (int i = 0; i < 4; ++i) {
+    auto motion = LoadForStreaming(SharedData(files[i]));
+    ASSERT_TRUE(motion.ok());
+    streams.emplace_back("four-" + std::to_string(i), std::move(*motion));
+  }
+  std::vector<std::thread> producers;
+  for (auto& [id, motion] : streams)
+    producers.emplace_back([&, id = id] { SendRecording(daemon->ingest(), id, motion, 5); });
+  for (auto& t : producers) t.join();
+  for (auto& [id, motion] : streams) {
+    ASSERT_TRUE(collector.WaitForEnd(id, 120s)) << id;
+    ExpectComplete(collector.Snapshot()[id], motion, 5, id);
+  }
+}
+
+// The `mend` tool end to end: replay a file at full speed, record it, and the
+// recording equals the original on every observed marker.
+TEST(MenddIntegration, MendReplayAndRecordThroughTheDaemon) {
+  auto daemon = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  const std::string dir = TempDir("tool");
+  const std::string out = dir + "/recorded.c3d", states = dir + "/states.csv";
+  auto recorder = Process::Spawn({MEND_TOOL_PATH, "record", "--from", daemon->publish(), "--stream",
+                                  "tool", "--out", out, "--states", states, "--timeout-ms", "60000"},
+                                 dir + "/record.out", dir + "/record.err");
+  ASSERT_TRUE(recorder.ok());
+  std::this_thread::sleep_for(1s);  // the recorder subscribes
+  std::string replay_out;
+  auto replay = RunMend({"replay", BundledRecording(), "--to", daemon->ingest(), "--stream", "tool",
+                         "--speed", "0"},
+                        &replay_out);
+  ASSERT_TRUE(replay.ok());
+  EXPECT_EQ(*replay, 0) << replay_out;
+  auto code = recorder->Wait(60s);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 0) << ReadFile(dir + "/record.err");
+  EXPECT_NE(ReadFile(dir + "/record.out").find("recorded 810 frames"), std::string::npos)
+      << ReadFile(dir + "/record.out");
+  auto original = LoadForStreaming(BundledRecording());
+  auto recorded = client::ReadMotion(out);
+  ASSERT_TRUE(original.ok() && recorded.ok());
+  ASSERT_EQ(recorded->frame_count(), original->frame_count());
+  ASSERT_EQ(recorded->labels, original->labels);
+  for (int f = 0; f < original->frame_count(); ++f)
+    for (int m = 0; m < original->marker_count(); ++m) {
+      if (!original->observed(f, m)) continue;
+      ASSERT_TRUE(recorded->observed(f, m));
+      for (int k = 0; k < 3; ++k)
+        ASSERT_EQ(float(recorded->position_mm(f, 3 * m + k)), float(original->position_mm(f, 3 * m + k)));
+    }
+  // One header line, one line per frame.
+  const std::string states_text = ReadFile(states);
+  EXPECT_EQ(std::count(states_text.begin(), states_text.end(), '\n'), 811);
+
+  std::string status_out;
+  auto status = RunMend({"status", "--control", daemon->control(), "--json"}, &status_out);
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ(*status, 0) << status_out;
+  EXPECT_NE(status_out.find("\"stream_id\":\"tool\""), std::string::npos) << status_out;
+  EXPECT_NE(status_out.find("\"frames_out\":810"), std::string::npos) << status_out;
+}
+
+// A producer killed mid-stream (SIGKILL: no end of stream) and restarted (new
+// epoch); the other stream is served throughout and arrives complete.
+TEST(MenddIntegration, KilledAndRestartedProducerLeavesOtherStreamsServed) {
+  auto daemon = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  StreamCollector collector(daemon->publish());
+  Handshake(collector, daemon->ingest());
+  auto motion = LoadForStreaming(BundledRecording());
+  ASSERT_TRUE(motion.ok());
+  const std::string dir = TempDir("kill");
+  // The steady stream: paced at 4x real time (about 1.7 s).
+  auto steady = Process::Spawn({MEND_TOOL_PATH, "replay", BundledRecording(), "--to", daemon->ingest(),
+                                "--stream", "steady", "--speed", "4", "--epoch", "1", "--quiet"},
+                               dir + "/steady.out", dir + "/steady.err");
+  ASSERT_TRUE(steady.ok());
+  auto victim = Process::Spawn({MEND_TOOL_PATH, "replay", BundledRecording(), "--to", daemon->ingest(),
+                                "--stream", "victim", "--speed", "4", "--epoch", "1", "--quiet"},
+                               dir + "/victim1.out", dir + "/victim1.err");
+  ASSERT_TRUE(victim.ok());
+  ASSERT_TRUE(collector.WaitFor(
+      [](const auto& s) { return s.count("victim") && s.at("victim").frames.size() >= 100; }, 30s));
+  victim->Signal(SIGKILL);
+  ASSERT_TRUE(victim->Wait(10s).ok());
+  auto restarted = RunMend({"replay", BundledRecording(), "--to", daemon->ingest(), "--stream",
+                            "victim", "--speed", "0", "--epoch", "2", "--quiet"});
+  ASSERT_TRUE(restarted.ok());
+  EXPECT_EQ(*restarted, 0);
+  auto steady_code = steady->Wait(60s);
+  ASSERT_TRUE(steady_code.ok());
+  EXPECT_EQ(*steady_code, 0);
+
+  ASSERT_TRUE(collector.WaitForEnd("steady", 60s));
+  ASSERT_TRUE(collector.WaitForEnd("victim", 60s, "end of stream"));
+  auto streams = collector.Snapshot();
+  ExpectComplete(streams["steady"], *motion, 1, "steady");
+  ExpectComplete(streams["victim"], *motion, 2, "victim after restart");
+  // Epoch 1 of the victim: a gap-free prefix, flushed and ended by the restart.
+  uint64_t expect = 0;
+  for (const auto& f : streams["victim"].frames) {
+    if (f.epoch == 1) {
+      ASSERT_EQ(f.sequence, expect++);
+    }
+  }
+  EXPECT_GE(expect, 100u);
+  bool new_epoch = false;
+  for (const auto& e : streams["victim"].ends)
+    if (e.epoch == 1 && e.reason == "new epoch") {
+      new_epoch = true;
+      EXPECT_EQ(e.frames_published, expect);
+    }
+  EXPECT_TRUE(new_epoch);
+}
+
+// A subscriber that connects and never reads: mendd keeps ingesting and
+// publishing to everyone else; nothing blocks.
+TEST(MenddIntegration, SubscriberThatStopsReadingDoesNotBlockOthers) {
+  auto daemon = Mendd::Start({"--log-level", "warn", "--publish-hwm", "50"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  zmq::context_t context(1);
+  zmq::socket_t stuck(context, zmq::socket_type::sub);
+  stuck.set(zmq::sockopt::rcvhwm, 10);
+  stuck.set(zmq::sockopt::rcvbuf, 4096);
+  stuck.set(zmq::sockopt::subscribe, "");
+  stuck.connect(daemon->publish());
+  StreamCollector collector(daemon->publish());
+  Handshake(collector, daemon->ingest());
+  auto motion = LoadForStreaming(SharedData("HDM_mm_01-02_03_120.c3d"));
+  ASSERT_TRUE(motion.ok());
+  SendRecording(daemon->ingest(), "busy", *motion, 1);
+  ASSERT_TRUE(collector.WaitForEnd("busy", 120s));
+  ExpectComplete(collector.Snapshot()["busy"], *motion, 1, "busy");
+  const auto stats = StatsOf(*daemon, "busy");
+  EXPECT_EQ(stats.frames_out(), uint64_t(motion->frame_count()));
+  // The stuck subscriber got at most what its queues held.
+  zmq::message_t part;
+  int got = 0;
+  while (stuck.recv(part, zmq::recv_flags::dontwait)) ++got;
+  EXPECT_LT(got, 2 * motion->frame_count());
+}
+
+// mendd killed (SIGKILL) and started again on the same ports: the producer
+// (repeating its description) and the subscriber reconnect by themselves and
+// the stream resumes; a new stream is served by the restarted daemon.
+TEST(MenddIntegration, DaemonRestartClientsReconnectByThemselves) {
+  auto first = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  const std::string ingest = first->ingest(), publish = first->publish(), control = first->control();
+  StreamCollector collector(publish);
+  Handshake(collector, ingest);
+  const std::string dir = TempDir("restart");
+  // 810 frames x 3 loops at 2x: about 10 s.
+  auto replay = Process::Spawn({MEND_TOOL_PATH, "replay", BundledRecording(), "--to", ingest,
+                                "--stream", "survivor", "--speed", "2", "--loop", "3",
+                                "--describe-every-ms", "200", "--quiet"},
+                               dir + "/replay.out", dir + "/replay.err");
+  ASSERT_TRUE(replay.ok());
+  ASSERT_TRUE(collector.WaitFor(
+      [](const auto& s) { return s.count("survivor") && s.at("survivor").frames.size() >= 200; }, 30s));
+  first->process().Signal(SIGKILL);
+  ASSERT_TRUE(first->process().Wait(10s).ok());
+  const size_t before = collector.Snapshot()["survivor"].frames.size();
+  std::this_thread::sleep_for(500ms);
+  auto second = Mendd::Start({"--log-level", "warn"}, ingest, publish, control);
+  ASSERT_TRUE(second.ok()) << second.status().ToString();
+  // Frames flow again through the new daemon.
+  ASSERT_TRUE(collector.WaitFor(
+      [&](const auto& s) { return s.at("survivor").frames.size() >= before + 200; }, 30s))
+      << second->Log();
+  // And a stream that starts now is served completely.
+  auto motion = LoadForStreaming(BundledRecording());
+  ASSERT_TRUE(motion.ok());
+  SendRecording(ingest, "newcomer", *motion, 1);
+  ASSERT_TRUE(collector.WaitForEnd("newcomer", 60s));
+  ExpectComplete(collector.Snapshot()["newcomer"], *motion, 1, "newcomer");
+  auto code = replay->Wait(60s);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 0) << ReadFile(dir + "/replay.err");
+  ASSERT_TRUE(collector.WaitForEnd("survivor", 30s, "end of stream"));
+  // After the restart the survivor's frames are in order without repeats.
+  const auto s = collector.Snapshot()["survivor"];
+  for (size_t i = before + 1; i < s.frames.size(); ++i)
+    ASSERT_GT(s.frames[i].sequence, s.frames[i - 1].sequence) << i;
+  EXPECT_EQ(s.frames.back().sequence, 3u * 810u - 1u);
+}
+
+// SIGTERM publishes the frames held for lookahead, ends the streams
+// ("shutdown") and exits 0.
+TEST(MenddIntegration, SigtermDrainsHeldFramesAndExitsZero) {
+  auto daemon = Mendd::Start({"--log-level", "warn", "--lookahead-ms", "500"});  // 60 frames
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  StreamCollector collector(daemon->publish());
+  Handshake(collector, daemon->ingest());
+  auto motion = LoadForStreaming(BundledRecording());
+  ASSERT_TRUE(motion.ok());
+  auto producer = client::Producer::Connect(daemon->ingest());
+  ASSERT_TRUE(producer.ok());
+  streaming::StreamInfo info;
+  info.stream_id = "drain";
+  info.labels = motion->labels;
+  info.rate_hz = motion->rate_hz;
+  ASSERT_TRUE(producer->SendDescription(info, 1).ok());
+  for (int f = 0; f < 300; ++f) ASSERT_TRUE(producer->SendFrame("drain", 1, motion->FrameAt(f)).ok());
+  ASSERT_TRUE(collector.WaitFor(
+      [](const auto& s) { return s.count("drain") && s.at("drain").frames.size() >= 240; }, 30s));
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(collector.Snapshot()["drain"].frames.size(), 240u);  // 60 held
+  daemon->process().Signal(SIGTERM);
+  auto code = daemon->process().Wait(20s);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 0) << daemon->Log();
+  ASSERT_TRUE(collector.WaitForEnd("drain", 10s, "shutdown"));
+  const auto s = collector.Snapshot()["drain"];
+  ASSERT_EQ(s.frames.size(), 300u);
+  for (size_t i = 0; i < s.frames.size(); ++i) EXPECT_EQ(s.frames[i].sequence, i);
+}
+
+// `mend fill --method stream` equals replay + record through mendd with the
+// same lookahead. The replay is paced at real time so the daemon's background
+// window solves come back before the frame they are due at (session.h:
+// "Determinism"); the comparison is then exact.
+TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
+  const std::string dir = TempDir("fill");
+  auto truth = LoadForStreaming(BundledRecording());
+  ASSERT_TRUE(truth.ok());
+  Motion occluded = *truth;
+  auto mask = streaming::CutOcclusions(truth->observed, truth->rate_hz,
+                                       streaming::OcclusionProtocol::kLong, 3);
+  ASSERT_TRUE(mask.ok());
+  occluded.observed = *mask;
+  for (int f = 0; f < occluded.frame_count(); ++f)
+    for (int m = 0; m < occluded.marker_count(); ++m)
+      if (!occluded.observed(f, m)) occluded.position_mm.block<1, 3>(f, 3 * m).setZero();
+  const std::string in = dir + "/occluded.c3d";
+  ASSERT_TRUE(client::WriteMotion(in, occluded).ok());
+
+  auto daemon = Mendd::Start({"--log-level", "warn", "--lookahead-ms", "100"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  const std::string recorded_path = dir + "/recorded.c3d", filled_path = dir + "/filled.c3d";
+  auto recorder = Process::Spawn({MEND_TOOL_PATH, "record", "--from", daemon->publish(), "--stream",
+                                  "fill", "--out", recorded_path, "--timeout-ms", "60000"},
+                                 dir + "/record.out", dir + "/record.err");
+  ASSERT_TRUE(recorder.ok());
+  std::this_thread::sleep_for(1s);
+  std::string out;
+  auto replay = RunMend({"replay", in, "--to", daemon->ingest(), "--stream", "fill", "--speed", "1"}, &out);
+  ASSERT_TRUE(replay.ok());
+  ASSERT_EQ(*replay, 0) << out;
+  auto code = recorder->Wait(60s);
+  ASSERT_TRUE(code.ok());
+  ASSERT_EQ(*code, 0) << ReadFile(dir + "/record.err");
+  auto fill = RunMend({"fill", in, filled_path, "--method", "stream", "--lookahead-ms", "100"}, &out);
+  ASSERT_TRUE(fill.ok());
+  ASSERT_EQ(*fill, 0) << out;
+
+  auto recorded = client::ReadMotion(recorded_path);
+  auto filled = client::ReadMotion(filled_path);
+  ASSERT_TRUE(recorded.ok() && filled.ok());
+  ASSERT_EQ(recorded->frame_count(), filled->frame_count());
+  ASSERT_EQ(recorded->marker_count(), filled->marker_count());
+  int64_t differ = 0;
+  double max_diff = 0;
+  for (int f = 0; f < filled->frame_count(); ++f)
+    for (int m = 0; m < filled->marker_count(); ++m) {
+      ASSERT_EQ(recorded->observed(f, m), filled->observed(f, m)) << f << " " << m;
+      for (int k = 0; k < 3; ++k) {
+        const double d = std::abs(recorded->position_mm(f, 3 * m + k) - filled->position_mm(f, 3 * m + k));
+        if (d > 0) ++differ;
+        max_diff = std::max(max_diff, d);
+      }
+    }
+  const auto stats = StatsOf(*daemon, "fill");
+  EXPECT_EQ(differ, 0) << "max difference " << max_diff << " mm; mendd adopted " << stats.solves()
+                       << " solves";
+  EXPECT_GT((!mask->array()).count(), 0);
+}
+
+// A subscriber written against the .proto alone (Python) reads a real
+// stream: every frame, and the same float32 positions the C++ client sees.
+TEST(MenddIntegration, PythonSubscriberReadsARealStream) {
+  if (access("/usr/bin/python3", X_OK) != 0) GTEST_SKIP() << "no /usr/bin/python3";
+  auto daemon = Mendd::Start({"--log-level", "warn"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  const std::string dir = TempDir("python");
+  const std::string lines_path = dir + "/python.out";
+  auto python = Process::Spawn({"/usr/bin/python3", std::string(MEND_SOURCE_DIR) +
+                                                        "/tools/python/mend_subscriber.py",
+                                "--endpoint", daemon->publish(), "--stream", "py", "--until-ended",
+                                "--ready", "--idle-timeout", "60"},
+                               lines_path, dir + "/python.err");
+  ASSERT_TRUE(python.ok());
+  for (int i = 0; i < 200 && ReadFile(lines_path).find("\"ready\"") == std::string::npos; ++i)
+    std::this_thread::sleep_for(50ms);
+  ASSERT_NE(ReadFile(lines_path).find("\"ready\""), std::string::npos) << ReadFile(dir + "/python.err");
+  StreamCollector collector(daemon->publish(), "py");
+  std::this_thread::sleep_for(1s);  // both subscriptions reach mendd
+  auto motion = LoadForStreaming(BundledRecording());
+  ASSERT_TRUE(motion.ok());
+  SendRecording(daemon->ingest(), "py", *motion, 1);
+  auto code = python->Wait(60s);
+  ASSERT_TRUE(code.ok());
+  ASSERT_EQ(*code, 0) << ReadFile(dir + "/python.err");
+  ASSERT_TRUE(collector.WaitForEnd("py", 10s));
+  const auto cpp = collector.Snapshot()["py"];
+  ASSERT_EQ(cpp.frames.size(), 810u);
+
+  // FNV-1a 64 of the little-endian float32 positions, as the script computes it.
+  auto fnv = [](const std::vector<float>& v) {
+    uint64_t h = 0xCBF29CE484222325ull;
+    const auto* bytes = reinterpret_cast<const unsigned char*>(v.data());
+    for (size_t i = 0; i < v.size() * sizeof(float); ++i) {
+      h ^= bytes[i];
+      h *= 0x100000001B3ull;
+    }
+    char buffer[17];
+    std::snprintf(buffer, sizeof(buffer), "%016llx", static_cast<unsigned long long>(h));
+    return std::string(buffer);
+  };
+  std::ifstream lines(lines_path);
+  std::string line;
+  size_t frames = 0;
+  while (std::getline(lines, line)) {
+    if (line.find("\"event\": \"frame\"") == std::string::npos &&
+        line.find("\"event\":\"frame\"") == std::string::npos)
+      continue;
+    ASSERT_LT(frames, cpp.frames.size());
+    const std::string hash = fnv(cpp.frames[frames].position_mm);
+    EXPECT_NE(line.find(hash), std::string::npos) << "frame " << frames << ": " << line;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 810u);
+}
+
+}  // namespace
+}  // namespace mend::integration
