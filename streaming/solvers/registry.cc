@@ -3,10 +3,21 @@
 #include <charconv>
 #include <cmath>
 
+#include "streaming/solvers/cp_completion.h"
+#include "streaming/solvers/linear_interpolation.h"
+#include "streaming/solvers/bone_length.h"
 #include "streaming/solvers/local_low_rank.h"
+#include "streaming/solvers/pca_filler.h"
 #include "streaming/solvers/rigid_normalization.h"
+#include "streaming/solvers/robust.h"
+#include "streaming/solvers/schatten_p.h"
+#include "streaming/solvers/smooth_low_rank.h"
 #include "streaming/solvers/soft_impute.h"
 #include "streaming/solvers/svt.h"
+#include "streaming/solvers/trajectory.h"
+#include "streaming/solvers/truncated_nuclear.h"
+#include "streaming/solvers/spline_interpolation.h"
+#include "streaming/solvers/tucker_completion.h"
 
 namespace mend::streaming::solvers {
 
@@ -26,9 +37,21 @@ struct Entry {
 // ONE LINE PER SOLVER:
 //   {"name", "summary", &MakeXxxSolver, rigid_by_default},
 const Entry kEntries[] = {
+    {"linear", "baseline: linear interpolation in time per marker, held at the ends", &MakeLinearSolver, false},
+    {"spline", "baseline: not-a-knot cubic spline through all observed frames, held at the ends", &MakeSplineSolver, false},
+    {"pca", "baseline: Gloersen-Federolf 2016 distance-weighted PCA filler (PredictMissingMarkers, R2)", &MakePcaFillerSolver, false},
     {"soft_impute", "nuclear norm, soft-impute lambda path with warm starts (Eq. 21, 40)", &MakeSoftImputeSolver, true},
     {"svt", "nuclear norm by singular value thresholding, Cai-Candes-Shen (Eq. 21, Alg. 2)", &MakeSvtSolver, true},
     {"local_low_rank", "per-body-part weighted soft-impute, locally aligned (Eqs. 21, 24-25)", &MakeLocalLowRankSolver, false},
+    {"truncated_nuclear", "truncated nuclear norm, two-step TNNR-ADMM of Hu et al. (Eq. 16)", &MakeTruncatedNuclearSolver, true},
+    {"schatten_p", "Schatten-p quasi-norm by generalized singular value thresholding (Sec. 5.2)", &MakeSchattenPSolver, true},
+    {"weighted_schatten_p", "weighted Schatten-p by reweighted GST (Sec. 5.2.2)", &MakeWeightedSchattenPSolver, true},
+    {"smooth_low_rank", "nuclear norm + second-difference smoothness by ADMM (Eq. 23 without E, Eq. 13)", &MakeSmoothLowRankSolver, true},
+    {"robust", "low rank + smoothness + sparse error M = X + E by ADMM; flags/replaces outliers (Eq. 23)", &MakeRobustSolver, true},
+    {"cp", "CP tensor completion, frames x markers x 3, ALS with EM imputation (Eq. 33)", &MakeCpSolver, true},
+    {"smooth_cp", "CP completion with a difference penalty on the temporal factor (Eq. 34)", &MakeSmoothCpSolver, true},
+    {"tucker", "Tucker completion with orthogonal factors by Prox-BCD (Eq. 36, Alg. 5)", &MakeTuckerSolver, true},
+    {"tucker_tnn", "Tucker completion + temporal nuclear norm (Eq. 37, Alg. 5)", &MakeTuckerTnnSolver, true},
     {nullptr, nullptr, nullptr, false},  // sentinel, keeps the table non-empty; skipped
 };
 
@@ -66,7 +89,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   SolverParams own = params;
   SolverParams generic_params;
   for (const char* k : {"rigid", "rigid_passes", "rigid_weighted", "rigid_weight_floor_mm", "rigid_gappy_weight", "bones",
-                        "trajectory_frames"}) {
+                        "bones_rounds", "trajectory_frames", "trajectory_stride"}) {
     if (auto it = own.find(k); it != own.end()) {
       generic_params[k] = it->second;
       own.erase(it);
@@ -83,16 +106,26 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   generic.Read("rigid_weight_floor_mm", &rigid_options.weight_floor_mm);
   generic.Read("rigid_gappy_weight", &rigid_options.gappy_weight);
   generic.Read("bones", &bones);
+  BoneLengthOptions bone_options;
+  generic.Read("bones_rounds", &bone_options.rounds);
   generic.Read("trajectory_frames", &trajectory_frames);
+  TrajectoryOptions trajectory_options;
+  generic.Read("trajectory_stride", &trajectory_options.stride_frames);
   if (Status s = generic.Finish(); !s.ok()) return s;
   if (Status s = rigid_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
+  if (Status s = bone_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (trajectory_frames < 0) {
     return Status::InvalidArgument(name + ": trajectory_frames must be >= 0 (0 = off)");
+  }
+  if (trajectory_frames > 0) {
+    trajectory_options.segment_frames = trajectory_frames;
+    if (Status s = trajectory_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   }
   Result<std::unique_ptr<WindowSolver>> made = entry->make(own);
   if (!made.ok()) return made.status();
   std::unique_ptr<WindowSolver> solver = std::move(made.value());
-  (void)bones;
+  if (trajectory_frames > 0) solver = std::make_unique<TrajectorySolver>(std::move(solver), trajectory_options);
+  if (bones) solver = std::make_unique<BoneLengthSolver>(std::move(solver), bone_options);
   if (rigid) solver = std::make_unique<RigidNormalizedSolver>(std::move(solver), rigid_options);
   return solver;
 }

@@ -1,0 +1,64 @@
+// Robust completion M = X + E with a sparse error (survey Eq. 23 with the
+// smoothness prior of Eq. 13):
+//
+//   min_{L, E}  lambda ||L||_* + 1/2 ||P_Omega(M - L - E)||_F^2
+//               + beta/2 ||D L||_F^2 + tau_E sum_{(f,m) in Omega} ||E_{f,m}||_2
+//
+// solved by the ADMM of smooth_low_rank.h with E on. E is group-sparse per
+// marker-frame: a spike (one bad frame) or a swapped pair of labels (two
+// markers exchanging positions for a stretch) corrupts all three coordinates
+// of a marker at once and leaves a residual far above tau_E against the
+// low-rank, smooth model of the rest; ordinary skin motion and noise stay
+// below it.
+//
+// Observed entries: the marker-frames with E != 0 are outliers. With
+// override_observed = false (default) they are left as observed in the
+// output (they only stop pulling the model, so the gaps are filled as if they
+// were missing), summary.overridden is all false and notes give the count.
+// With override_observed = true (the only solver that may do this, and only
+// when asked), the outliers are replaced by the model's value and listed in
+// summary.overridden (F x M); WindowSolver::Solve restores every other
+// observed entry bit for bit.
+// Cost: as smooth_low_rank, plus O(F M) per iteration for the shrinkage.
+#ifndef MEND_STREAMING_SOLVERS_ROBUST_H_
+#define MEND_STREAMING_SOLVERS_ROBUST_H_
+
+#include <memory>
+
+#include "streaming/solvers/registry.h"
+#include "streaming/solvers/smooth_low_rank.h"
+#include "streaming/solvers/window_solver.h"
+
+namespace mend::streaming::solvers {
+
+struct RobustOptions {
+  SmoothLowRankOptions admm = [] {
+    SmoothLowRankOptions o;
+    o.outlier_threshold_mm = 40.0;  // tau_E: residual beyond which an observation is an outlier
+    return o;
+  }();
+  bool override_observed = false;   // replace detected outliers (see above)
+  Status Validate() const;
+};
+
+class RobustSolver final : public WindowSolver {
+ public:
+  explicit RobustSolver(RobustOptions options) : options_(options) {}
+  std::string name() const override { return "robust"; }
+  bool may_override_observed() const override { return options_.override_observed; }
+
+ protected:
+  Status SolveImpl(const WindowProblem& problem, WindowSolution* out) const override;
+
+ private:
+  RobustOptions options_;
+};
+
+// Parameters: outlier_threshold_mm, override_observed, and the keys of
+// smooth_low_rank (smoothness, rho, path_steps, lambda_min_ratio,
+// max_iterations, tolerance).
+Result<std::unique_ptr<WindowSolver>> MakeRobustSolver(const SolverParams& params);
+
+}  // namespace mend::streaming::solvers
+
+#endif  // MEND_STREAMING_SOLVERS_ROBUST_H_
