@@ -8,6 +8,8 @@
 #include <limits>
 #include <numeric>
 #include <utility>
+#include <cstdio>
+#include <cstdlib>
 
 #include "streaming/rigid.h"
 
@@ -335,9 +337,11 @@ struct Track {
   bool in_gap = false;
   Predictor predictor = Predictor::kNone;
   LocalModel local;
-  Vector3d offset = Vector3d::Zero();           // residual x - p at the last published frame
-  Vector3d offset_velocity = Vector3d::Zero();  // its change over the last frame
   int64_t last_seen = -1;
+  int64_t decided_back = -1;  // return frame the fusion weights were measured for
+  double model_miss = 0;      // backtested miss of model-guided bridging (mm)
+  double plain_miss = 0;      // ... of plain interpolation (mm)
+  int64_t fitted_at = -1;     // frame the local model was last fitted at
 };
 
 struct Slot {
@@ -450,6 +454,7 @@ class SessionImpl final : public Session {
 
  private:
   Slot& At(int64_t n) { return ring_[n - ring_base_]; }
+  const Slot& At(int64_t n) const { return ring_[n - ring_base_]; }
   bool InRing(int64_t n) const { return n >= ring_base_ && n < pushed_; }
 
   void AdoptIfDue() {
@@ -498,7 +503,10 @@ class SessionImpl final : public Session {
   bool GlobalCoefficients(const VectorXd& aligned, const std::vector<uint8_t>& use, VectorXd* w) const {
     const int r = static_cast<int>(basis_.cols());
     if (r == 0) return false;
-    MatrixXd g = MatrixXd::Identity(r, r) * 1e-6;
+    // Ridge: the basis columns have unit norm over 3M entries, so a frame
+    // seeing a share q of the markers gives g eigenvalues around q; 1e-2
+    // keeps a frame that sees few markers from extrapolating wildly.
+    MatrixXd g = MatrixXd::Identity(r, r) * 1e-2;
     VectorXd h = VectorXd::Zero(r);
     int used = 0;
     for (int m = 0; m < markers_; ++m) {
@@ -573,18 +581,57 @@ class SessionImpl final : public Session {
     LocalModel lm;
     lm.neighbours = neighbours;
     if (neighbours.size() < 3) return lm;
-    std::vector<std::pair<int64_t, int64_t>> candidates;  // (distance, index)
+    // The neighbours' shape at t (their pairwise distances), to weigh
+    // training frames by pose similarity as well as by time: a marker across
+    // a joint from its neighbours is best modelled from frames where the
+    // joint was bent the same way (nonlocal self-similarity).
+    const VectorXd* now;
+    std::vector<uint8_t> use;
+    FrameView(t, &now, &use);
+    const int k = static_cast<int>(neighbours.size());
+    std::vector<double> shape_now;
+    for (int i = 0; i < k; ++i)
+      for (int j = i + 1; j < k; ++j)
+        shape_now.push_back((Point(*now, neighbours[i]) - Point(*now, neighbours[j])).norm());
+    struct Candidate {
+      double score;   // larger is better
+      double weight;
+      int64_t index;
+    };
+    std::vector<Candidate> candidates;
+    std::vector<double> pose_d2;
     const int64_t first = std::max<int64_t>(ring_base_, t - opt_.window_frames);
     for (int64_t s = first; s < pushed_; ++s) {
       const Slot& slot = At(s);
       if (!slot.in.observed[m]) continue;
       bool all = true;
       for (int n : neighbours) all = all && slot.in.observed[n];
-      if (all) candidates.push_back({std::llabs(s - t), s});
+      if (!all) continue;
+      double d2 = 0;
+      int p = 0;
+      for (int i = 0; i < k; ++i)
+        for (int j = i + 1; j < k; ++j, ++p) {
+          const double d = (Point(slot.in.position_mm, neighbours[i]) - Point(slot.in.position_mm, neighbours[j])).norm() -
+                           shape_now[p];
+          d2 += d * d;
+        }
+      d2 /= std::max(1, p);
+      pose_d2.push_back(d2);
+      candidates.push_back({0.0, 0.0, s});
     }
     if (static_cast<int>(candidates.size()) < kMinTrainingFrames) return lm;
+    std::vector<double> sorted = pose_d2;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 4, sorted.end());
+    const double h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const double dt = double(std::llabs(candidates[i].index - t));
+      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2[i] / h2 : 0.0;
+      candidates[i].weight = std::exp(-dt / opt_.temporal_scale_frames - pose);
+      candidates[i].score = candidates[i].weight;
+    }
     if (static_cast<int>(candidates.size()) > kMaxTrainingFrames) {
-      std::nth_element(candidates.begin(), candidates.begin() + kMaxTrainingFrames, candidates.end());
+      std::nth_element(candidates.begin(), candidates.begin() + kMaxTrainingFrames, candidates.end(),
+                       [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
       candidates.resize(kMaxTrainingFrames);
     }
     const int params = static_cast<int>(neighbours.size());  // (K-1) + 1
@@ -595,9 +642,9 @@ class SessionImpl final : public Session {
     double wsum = 0;
     std::vector<double> weights(candidates.size());
     for (size_t i = 0; i < candidates.size(); ++i) {
-      const Slot& slot = At(candidates[i].second);
+      const Slot& slot = At(candidates[i].index);
       if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
-      const double w = std::exp(-double(candidates[i].first) / opt_.temporal_scale_frames);
+      const double w = candidates[i].weight;
       weights[i] = w;
       const Vector3d y = Point(slot.in.position_mm, m) - o;
       g.noalias() += w * a.transpose() * a;
@@ -611,7 +658,7 @@ class SessionImpl final : public Session {
     if (!lm.coef.allFinite()) return lm;
     double res = 0;
     for (size_t i = 0; i < candidates.size(); ++i) {
-      const Slot& slot = At(candidates[i].second);
+      const Slot& slot = At(candidates[i].index);
       if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
       res += weights[i] * (Point(slot.in.position_mm, m) - o - a * lm.coef).squaredNorm();
     }
@@ -705,8 +752,12 @@ class SessionImpl final : public Session {
           if (!use[k]) return false;
         *out = LocalPredict(lm, *pos);
         return true;
-      case Predictor::kGlobal:
-        return GlobalPredict(*pos, use, m, out);
+      case Predictor::kGlobal: {
+        // Only what was seen: filled values feeding the global model back
+        // into itself would let errors grow from frame to frame.
+        const Slot& s = ring_[n - ring_base_];
+        return GlobalPredict(s.in.position_mm, s.in.observed, m, out);
+      }
       default:
         return false;
     }
@@ -731,121 +782,217 @@ class SessionImpl final : public Session {
     return true;
   }
 
+  // Backtest of "predictor + residual Hermite" over gaps of h frames, on the
+  // marker's own recent history: cut the middle of h-frame spans where it was
+  // seen, interpolate the residual from the ends, and measure the miss.
+  // Returns the mean miss (mm), or +inf without enough spans.
+  double Backtest(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t h) const {
+    const int64_t first = std::max<int64_t>(ring_base_ + 1, t - opt_.window_frames);
+    const int64_t last = t - 2 - h;  // spans [a-1, a+h+1] strictly before t-1
+    if (last < first) return std::numeric_limits<double>::infinity();
+    constexpr int kSamples = 12;
+    const int64_t stride = std::max<int64_t>(1, (last - first) / kSamples);
+    double sum = 0;
+    int n = 0;
+    for (int64_t a = last; a >= first && n < kSamples; a -= stride) {
+      Vector3d r0m, r0, r1, r1p, mid;
+      const int64_t half = h / 2;
+      if (!ResidualAt(p, lm, m, a - 1, &r0m) || !ResidualAt(p, lm, m, a, &r0) ||
+          !ResidualAt(p, lm, m, a + h, &r1) || !ResidualAt(p, lm, m, a + h + 1, &r1p) ||
+          !ResidualAt(p, lm, m, a + half, &mid))
+        continue;
+      if (!At(a).in.observed[m] || !At(a + h).in.observed[m] || !At(a + half).in.observed[m]) continue;
+      const double u = double(half) / double(h), u2 = u * u, u3 = u2 * u;
+      const Vector3d guess = (2 * u3 - 3 * u2 + 1) * r0 + (u3 - 2 * u2 + u) * double(h) * (r0 - r0m) +
+                             (-2 * u3 + 3 * u2) * r1 + (u3 - u2) * double(h) * (r1p - r1);
+      sum += (guess - mid).norm();
+      ++n;
+    }
+    return n >= 3 ? sum / n : std::numeric_limits<double>::infinity();
+  }
+
+  // Cubic Hermite from (t-1: value r0, step v0) to (b: value r1, step v1),
+  // evaluated one frame after t-1.
+  static Vector3d HermiteNext(const Vector3d& r0, const Vector3d& v0, const Vector3d& r1, const Vector3d& v1,
+                              double h) {
+    const double u = 1.0 / h, u2 = u * u, u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * r0 + (u3 - 2 * u2 + u) * h * v0 + (-2 * u3 + 3 * u2) * r1 + (u3 - u2) * h * v1;
+  }
+
+  // Predictor p's fill of m at t when the marker returns at `back`: the
+  // residual x - p is interpolated by a cubic Hermite from the published
+  // trajectory at t-1 (value and step) to the observation at back (value and
+  // step), so the fill meets both sides without a jump. False if p cannot
+  // predict at t-1, t or back.
+  bool BridgeWith(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t back, Vector3d* value) const {
+    Vector3d r0, r0m, r1, r1p, pt;
+    if (!ResidualAt(p, lm, m, t - 1, &r0) || !ResidualAt(p, lm, m, back, &r1) || !PredictAt(p, lm, m, t, &pt))
+      return false;
+    const double h = double(back - (t - 1));
+    const Vector3d v0 = ResidualAt(p, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d((r1 - r0) / h);
+    const Vector3d v1 = ResidualAt(p, lm, m, back + 1, &r1p) ? Vector3d(r1p - r1) : Vector3d((r1 - r0) / h);
+    *value = pt + HermiteNext(r0, v0, r1, v1, h);
+    return true;
+  }
+
+  // Plain Hermite interpolation's miss at mid-gap for the markers in `probe`
+  // over this very span [t-1, back] (they are seen throughout): how hard the
+  // current motion is to interpolate.
+  double PlainMissNow(const std::vector<int>& probe, int64_t t, int64_t back) const {
+    const int64_t mid = (t - 1 + back) / 2;
+    if (mid <= t - 1) return 0.0;
+    double sum = 0;
+    int n = 0;
+    for (int k : probe) {
+      Vector3d a, am, b, bp, c;
+      if (!KnownAt(k, t - 1, &a) || !KnownAt(k, t - 2, &am) || !KnownAt(k, back, &b) || !KnownAt(k, back + 1, &bp) ||
+          !KnownAt(k, mid, &c))
+        continue;
+      const double h = double(back - (t - 1));
+      const double u = double(mid - (t - 1)) / h, u2 = u * u, u3 = u2 * u;
+      const Vector3d g = (2 * u3 - 3 * u2 + 1) * a + (u3 - 2 * u2 + u) * h * (a - am) + (-2 * u3 + 3 * u2) * b +
+                         (u3 - u2) * h * (bp - b);
+      sum += (g - c).norm();
+      ++n;
+    }
+    return n ? sum / n : 0.0;
+  }
+
   void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
     Track& tr = tracks_[m];
     const Frame& in = slot->in;
     const bool gap_start = !tr.in_gap;
     tr.in_gap = true;
 
-    // 1. Choose the predictor for this frame.
+    // 1. Choose the model for this frame: the local model of the most rigidly
+    // linked visible neighbours (refitted when they change), else the global
+    // low-rank model, else none.
+    // Where the lookahead sees the marker again.
+    int64_t back = -1;
+    for (int64_t s = t + 1; s < pushed_ && back < 0; ++s)
+      if (At(s).in.observed[m]) back = s;
+
     Predictor choice = Predictor::kNone;
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
-      std::vector<int> nb = ChooseNeighbours(m, in.observed);
+      // Neighbours seen now, and where the marker returns, so the model can
+      // bridge the whole gap.
+      std::vector<uint8_t> usable = in.observed;
+      if (back >= 0) {
+        const Frame& ret = At(back).in;
+        for (int k = 0; k < markers_; ++k) usable[k] = usable[k] && ret.observed[k];
+      }
+      std::vector<int> nb = ChooseNeighbours(m, usable);
+      bool current_usable = tr.local.valid;
+      for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
+      if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
       if (nb.size() >= 3) {
-        const bool same = tr.predictor == Predictor::kLocal && tr.local.valid && tr.local.neighbours == nb;
+        const bool same = tr.local.valid && tr.local.neighbours == nb &&
+                          (opt_.refit_interval_frames <= 0 || t - tr.fitted_at < opt_.refit_interval_frames);
         if (same && !gap_start) {
           choice = Predictor::kLocal;
         } else if (*fits < kMaxFitsPerFrame) {
           ++*fits;
           candidate = FitLocal(m, nb, t);
-          if (candidate.valid) choice = Predictor::kLocal;
+          if (candidate.valid) {
+            choice = Predictor::kLocal;
+          } else if (current_usable) {
+            choice = Predictor::kLocal;  // keep the model we have
+          }
         } else {
           slot->deadline_missed = true;
+          if (current_usable) choice = Predictor::kLocal;
         }
       }
+    }
+    if (candidate.valid) {
+      tr.local = std::move(candidate);
+      tr.fitted_at = t;
     }
     if (choice == Predictor::kNone && opt_.method != SessionMethod::kHold) {
       Vector3d probe;
       if (GlobalPredict(in.position_mm, in.observed, m, &probe)) choice = Predictor::kGlobal;
     }
-    const bool changed = gap_start || candidate.valid || choice != tr.predictor;
-    if (candidate.valid) tr.local = std::move(candidate);
     const LocalModel& lm = tr.local;
+    // The model must see the previous frame to continue the trajectory.
+    Vector3d probe;
+    if (choice != Predictor::kNone && !PredictAt(choice, lm, m, t - 1, &probe)) choice = Predictor::kNone;
 
-    // Where the lookahead sees the marker again.
-    int64_t back = -1;
-    for (int64_t s = t + 1; s < pushed_; ++s)
-      if (At(s).in.observed[m]) {
-        back = s;
-        break;
-      }
-
-    // 2. Residual state at t-1 for this predictor: carried over while the
-    // predictor stays, re-anchored on the published trajectory when it changes.
-    Vector3d r_prev, v_prev = Vector3d::Zero();
-    if (!changed) {
-      r_prev = tr.offset;
-      v_prev = tr.offset_velocity;
-    } else if (!ResidualAt(choice, lm, m, t - 1, &r_prev)) {
-      // The predictor cannot see frame t-1: fall back to interpolation.
-      choice = Predictor::kNone;
-      ResidualAt(choice, lm, m, t - 1, &r_prev);
-    }
-    if (changed) {
-      Vector3d r2;
-      if (ResidualAt(choice, lm, m, t - 2, &r2)) v_prev = r_prev - r2;
-    }
-    // Cannot predict at the return frame with this predictor: interpolate.
-    Vector3d r_back;
-    if (back >= 0 && choice != Predictor::kNone && !ResidualAt(choice, lm, m, back, &r_back)) {
-      choice = Predictor::kNone;
-      ResidualAt(choice, lm, m, t - 1, &r_prev);
-      Vector3d r2;
-      v_prev = ResidualAt(choice, lm, m, t - 2, &r2) ? Vector3d(r_prev - r2) : Vector3d::Zero();
-    }
-    tr.predictor = choice;
-
-    Vector3d p_t;
-    PredictAt(choice, lm, m, t, &p_t);
-    Vector3d r_t;
+    Vector3d value;
+    double model_err = 0;
     if (back >= 0) {
-      // 3a. Cubic Hermite on the residual from (t-1, r_prev, v_prev) to
-      // (back, r_back, v_back): meets the returning trajectory in value and
-      // velocity, so the gap closes without a jump.
-      if (choice == Predictor::kNone) ResidualAt(choice, lm, m, back, &r_back);
-      Vector3d r_next, v_back;
-      const double h = double(back - (t - 1));
-      if (ResidualAt(choice, lm, m, back + 1, &r_next)) {
-        v_back = r_next - r_back;
+      // 2a. Bridge the gap. Model-guided and plain interpolation are fused
+      // with inverse-variance weights: the model's miss comes from a backtest
+      // on the marker's own history, plain interpolation's from the same
+      // backtest and from how hard this span is for the neighbours.
+      Vector3d plain;
+      BridgeWith(Predictor::kNone, lm, m, t, back, &plain);
+      Vector3d guided;
+      const bool have_guided = choice != Predictor::kNone && BridgeWith(choice, lm, m, t, back, &guided);
+      if (have_guided) {
+        if (tr.decided_back != back || tr.predictor != choice || gap_start) {
+          const int64_t h = back - (t - 1);
+          tr.model_miss = Backtest(choice, lm, m, t, h);
+          std::vector<int> probe_markers =
+              choice == Predictor::kLocal ? lm.neighbours : NearestKnown(m, t - 1, in.observed);
+          tr.plain_miss = std::max(Backtest(Predictor::kNone, lm, m, t, h), PlainMissNow(probe_markers, t, back));
+          tr.decided_back = back;
+        }
+        const double em = std::isfinite(tr.model_miss) ? tr.model_miss : 1e3;
+        const double ep = std::isfinite(tr.plain_miss) ? tr.plain_miss : 1e3;
+        const double wm = 1.0 / (em * em + 1e-6), wp = 1.0 / (ep * ep + 1e-6);
+        value = (wm * guided + wp * plain) / (wm + wp);
+        model_err = 1.0 / std::sqrt(wm + wp);
+        (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
       } else {
-        v_back = (r_back - r_prev) / h;
+        value = plain;
+        model_err = -1;
+        ++counters_.hold_fills;
       }
-      const double u = 1.0 / h, u2 = u * u, u3 = u2 * u;
-      r_t = (2 * u3 - 3 * u2 + 1) * r_prev + (u3 - 2 * u2 + u) * h * v_prev + (-2 * u3 + 3 * u2) * r_back +
-            (u3 - u2) * h * v_back;
       slot->state[m] = MarkerState::kFilled;
       ++counters_.marker_filled;
     } else {
-      // 3b. Prediction: the residual is held (its velocity dies out quickly);
-      // with no model, the marker moves with its rigidly linked neighbours.
-      if (choice == Predictor::kNone) {
-        r_t = HoldPredict(m, t);
+      // 2b. Predict: the model's residual at t-1 is carried on with its step
+      // halving every frame; with no model the marker moves rigidly with its
+      // nearest neighbours.
+      Vector3d r0, r0m, pt;
+      if (choice != Predictor::kNone && ResidualAt(choice, lm, m, t - 1, &r0) && PredictAt(choice, lm, m, t, &pt)) {
+        const Vector3d v0 = ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
+        value = pt + r0 + 0.5 * v0;
+        model_err = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
+        (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
       } else {
-        r_t = r_prev + 0.5 * v_prev;
+        choice = Predictor::kNone;
+        value = HoldPredict(m, t);
+        model_err = -1;
+        ++counters_.hold_fills;
       }
       slot->state[m] = MarkerState::kPredicted;
       ++counters_.marker_predicted;
     }
-    tr.offset_velocity = (r_t - r_prev) * (back >= 0 ? 1.0 : 0.5);
-    tr.offset = r_t;
-    slot->out.segment<3>(3 * m) = p_t + r_t;
+    // A fill farther from the marker's last known position than a body part
+    // can travel (5 m/s plus 0.5 m) is a model failure: carry it instead.
+    {
+      Vector3d last;
+      const double rate_hz = info_.rate_hz > 0 ? info_.rate_hz : 120.0;
+      const double reach_mm = 500.0 + 5000.0 * double(t - tr.last_seen) / rate_hz;
+      if (KnownAt(m, t - 1, &last) && (!value.allFinite() || (value - last).norm() > reach_mm)) {
+        value = HoldPredict(m, t);
+        model_err = -1;
+        ++counters_.rejected_fills;
+      }
+    }
+    tr.predictor = choice;
+    slot->out.segment<3>(3 * m) = value;
 
-    // 4. Error estimate: model residual, growing with the distance to the
-    // nearest frame where the marker is known.
+    // 3. Error estimate: the model's (or fusion's) miss, growing with the
+    // distance to the nearest frame where the marker is known.
     const double rate = info_.rate_hz > 0 ? info_.rate_hz : 120.0;
     double d_frames = double(t - tr.last_seen);
     if (back >= 0) d_frames = std::min(d_frames, double(back - t));
     const double d_s = d_frames / rate;
-    double err;
-    if (choice == Predictor::kNone) {
-      err = 2.0 + (back >= 0 ? 150.0 : 400.0) * d_s * (back >= 0 ? d_s * 4 : 1.0);
-      ++counters_.hold_fills;
-    } else {
-      const double rms = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
-      err = rms * (1.0 + 2.0 * d_s) + 1.0;
-      (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
-    }
+    const double err = model_err < 0 ? 2.0 + (back >= 0 ? 600.0 * d_s * d_s : 400.0 * d_s)
+                                     : (model_err + 1.0) * (1.0 + 2.0 * d_s);
     slot->error_mm(m) = static_cast<float>(err);
   }
 

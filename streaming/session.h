@@ -63,13 +63,20 @@ Result<SessionMethod> ParseSessionMethod(const std::string& name);
 struct SessionOptions {
   // Frames held back before a frame is published. 0 = causal.
   int lookahead_frames = 0;
-  // Frames of history the models learn from. Default: 4 s at 120 Hz.
-  int window_frames = 480;
+  // Frames of history the models learn from. Default: 10 s at 120 Hz.
+  int window_frames = 1200;
   SessionMethod method = SessionMethod::kLocal;
   // Local model: neighbours per missing marker, and the temporal weight scale
   // (frames; training frames at distance d from t weigh exp(-d / scale)).
-  int neighbours = 4;
+  int neighbours = 6;
   double temporal_scale_frames = 240.0;
+  // Pose similarity: a training frame whose neighbour shape differs from the
+  // current one by d (RMS of pairwise distance changes, mm) weighs
+  // exp(-d^2 / (2 b q)), q the lower quartile of d^2 over the window; 0 = off.
+  double pose_bandwidth = 1.0;
+  // Refit the local model every this many frames while a gap lasts (the pose
+  // moves on); 0 = only when the neighbours change.
+  int refit_interval_frames = 10;
   double ridge = 1e-6;            // relative ridge on the local normal equations
   // Global model.
   int max_rank = 20;
@@ -80,7 +87,7 @@ struct SessionOptions {
   int solve_first_frames = 30;
   int solve_interval_frames = 120;
   int solve_adopt_delay_frames = 30;
-  int solve_max_iterations = 30;
+  int solve_max_iterations = 8;
   // Coordinates beyond this magnitude are treated as missing and counted.
   double max_abs_coordinate_mm = 1.0e5;
 
@@ -99,6 +106,7 @@ struct SessionCounters {
   uint64_t local_fills = 0;       // marker-frames from the local model
   uint64_t global_fills = 0;      // ... from the global low-rank model
   uint64_t hold_fills = 0;        // ... carried with the rigid motion (no model fit)
+  uint64_t rejected_fills = 0;    // model fills beyond physical reach, replaced by a carry
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

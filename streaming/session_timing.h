@@ -14,7 +14,7 @@ namespace mend::streaming {
 
 struct SessionTiming {
   double lookahead_ms = 0.0;   // 0 = causal
-  double window_ms = 4000.0;   // history the models learn from (480 frames at 120 Hz)
+  double window_ms = 10000.0;  // history the models learn from (1200 frames at 120 Hz)
   std::string method = "local";  // ParseSessionMethod names
 };
 

@@ -102,10 +102,17 @@ TEST(Session, LocalModelRecoversMarkerOnRigidSegmentExactly) {
   Motion input = truth;
   for (int f = 200; f < 440; ++f) input.observed(f, 6) = false;  // 2 s gap
   for (int lookahead : {0, 30}) {
-    auto filled = FillByStreaming(input, Options(lookahead));
+    // With exactly the three segment mates as neighbours the model is exact.
+    SessionOptions exact = Options(lookahead);
+    exact.neighbours = 3;
+    auto filled = FillByStreaming(input, exact);
     ASSERT_TRUE(filled.ok());
     EXPECT_LT(MaxError(truth, filled->motion, 6, 200, 440), 1e-2) << "lookahead " << lookahead;
     EXPECT_GT(filled->counters.local_fills, 0u);
+    // With the default (more, partly non-rigid, neighbours) it stays sub-millimetre.
+    auto wide = FillByStreaming(input, Options(lookahead));
+    ASSERT_TRUE(wide.ok());
+    EXPECT_LT(MaxError(truth, wide->motion, 6, 200, 440), 1.0) << "lookahead " << lookahead;
   }
 }
 
