@@ -101,6 +101,8 @@ const std::vector<Setting>& Settings() {
                     &DaemonConfig::lookahead_ms),
       DoubleSetting("window-ms", "history the models learn from, in ms", &DaemonConfig::window_ms),
       StringSetting("method", "session method: local, global, hold", &DaemonConfig::method),
+      StringSetting("late-solves", "a window solve late for its frame: adopt (on arrival) or wait",
+                    &DaemonConfig::late_solves),
       IntSetting("idle-timeout-ms", "end a stream that sent nothing for this long",
                  &DaemonConfig::idle_timeout_ms),
       IntSetting("reorder-frames", "out-of-order frames held per stream before a gap is declared",
@@ -166,6 +168,8 @@ Status DaemonConfig::Validate() const {
                                    std::to_string(window_ms) + ")");
   if (auto m = streaming::ParseSessionMethod(method); !m.ok())
     return Status::InvalidArgument("method: " + m.status().message());
+  if (late_solves != "adopt" && late_solves != "wait")
+    return Status::InvalidArgument("late-solves: '" + late_solves + "' is not adopt or wait");
   if (idle_timeout_ms < 10 || idle_timeout_ms > 86400000)
     return Status::InvalidArgument("idle-timeout-ms: must be in [10, 86400000] (got " +
                                    std::to_string(idle_timeout_ms) + ")");

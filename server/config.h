@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "streaming/session.h"
+#include "streaming/session_timing.h"
 #include "streaming/status.h"
 
 namespace mend::server {
@@ -31,10 +32,16 @@ struct DaemonConfig {
   // L = round(lookahead_ms * rate_hz / 1000) of each stream. 0 = causal.
   double lookahead_ms = 0.0;
   // History the session's models learn from, converted per stream like the
-  // lookahead. Default: 4 s (480 frames at 120 Hz, SessionOptions' default).
-  double window_ms = 4000.0;
+  // lookahead. Default: streaming::SessionTiming's (the same as `mend fill`).
+  double window_ms = streaming::SessionTiming{}.window_ms;
   // Session method: local (default), global, hold (see streaming/session.h).
   std::string method = "local";
+  // What a stream does when its background window solve is not back by the
+  // frame it is due at: "adopt" (default) goes on and adopts it on arrival
+  // (the per-frame path never waits; counted as late), "wait" waits for it
+  // (only that stream; output then equals `mend fill --method stream`
+  // whatever the load).
+  std::string late_solves = "adopt";
 
   // A stream that sends nothing for this long is flushed and ended
   // ("idle timeout"); a later frame of the same epoch resumes it.

@@ -70,20 +70,21 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     return daemon->publisher_->Enqueue(std::move(message));
   }
 
-  void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) override {
+  void SubmitSolve(std::shared_ptr<SolveTicket> ticket) override {
     auto self = shared_from_this();
-    boost::asio::post(daemon->solvers_, [self, job = std::move(job), generation]() mutable {
+    boost::asio::post(daemon->solvers_, [self, ticket = std::move(ticket)]() mutable {
       try {
-        job->Run();
+        ticket->job->Run();
       } catch (const std::exception& e) {
         spdlog::error("stream '{}': window solve threw ({}); solve discarded", self->id, e.what());
-        return;
+        ticket->failed = true;
       } catch (...) {
         spdlog::error("stream '{}': window solve threw; solve discarded", self->id);
-        return;
+        ticket->failed = true;
       }
-      boost::asio::post(self->strand, [self, job = std::move(job), generation]() mutable {
-        self->processor->OnSolveDone(std::move(job), generation);
+      ticket->MarkDone();
+      boost::asio::post(self->strand, [self, ticket = std::move(ticket)] {
+        self->processor->OnSolveDone(ticket);
       });
     });
   }
@@ -146,6 +147,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.reorder_frames = config_.reorder_frames;
   processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
+  processor_options_.wait_for_late_solves = config_.late_solves == "wait";
   const DaemonConfig copy = config_;
   processor_options_.session_options = [copy](double rate_hz) {
     return copy.SessionOptionsForRate(rate_hz);
@@ -210,9 +212,10 @@ Status Daemon::Start() {
   started_ = true;
   spdlog::info("mendd {} listening: ingest {}, publish {}, control {}", kDaemonVersion, bound_ingest_,
                bound_publish_, bound_control_);
-  spdlog::info("config: lookahead {} ms, window {} ms, method {}, idle timeout {} ms, reorder {} "
-               "frames, max message {} bytes, {} workers, {} solve threads",
-               config_.lookahead_ms, config_.window_ms, config_.method, config_.idle_timeout_ms,
+  spdlog::info("config: lookahead {} ms, window {} ms, method {}, late solves {}, idle timeout {} ms, "
+               "reorder {} frames, max message {} bytes, {} workers, {} solve threads",
+               config_.lookahead_ms, config_.window_ms, config_.method, config_.late_solves,
+               config_.idle_timeout_ms,
                config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
                config_.solve_threads);
   return Status::Ok();
@@ -446,7 +449,9 @@ void Daemon::Drain() {
   stop_ingest_.store(true);
   if (ingest_thread_.joinable()) ingest_thread_.join();
   if (control_) control_->Stop();
-  solvers_.stop();
+  // Let queued window solves finish (at most one per stream) rather than
+  // abandon them: a stream waiting for a late solve (wait_for_late_solves)
+  // must get it.
   solvers_.join();
   std::vector<std::shared_ptr<StreamEntry>> entries;
   {

@@ -23,7 +23,7 @@
 // (a peer sending more is disconnected by ZeroMQ; it reconnects by itself).
 //
 // Shutdown (signal or RequestStop): the ingest thread reads what is already
-// queued and stops; background solves are abandoned; every stream is drained
+// queued and stops; queued window solves finish; every stream is drained
 // (held frames published, StreamEnded "shutdown"); the publisher sends all it
 // has; the PUB socket lingers up to 2 s so subscribers get the tail.
 //

@@ -132,6 +132,8 @@ bool StreamProcessor::StartEpoch(const IngestedDescription& d, int64_t now_ns, D
 }
 
 void StreamProcessor::RetireSession() {
+  solve_in_flight_.reset();
+  session_pushed_ = 0;
   if (session_) {
     const auto& c = session_->counters();
     solves_before_ += c.solves_adopted;
@@ -280,17 +282,25 @@ void StreamProcessor::OnShutdown(int64_t now_ns) {
   Apply(&deltas);
 }
 
-void StreamProcessor::OnSolveDone(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) {
-  if (!job || !session_ || generation != generation_) return;  // its session is gone
+void StreamProcessor::OnSolveDone(const std::shared_ptr<SolveTicket>& ticket) {
+  if (!ticket || ticket->taken) return;
+  Deltas deltas;
+  Adopt(*ticket, SteadyNowNs(), &deltas);
+  Apply(&deltas);
+  // The next solve is taken after the next push, exactly as FillByStreaming
+  // does, so a daemon whose solves come back in time computes the same output.
+}
+
+void StreamProcessor::Adopt(SolveTicket& ticket, int64_t now_ns, Deltas* deltas) {
+  if (ticket.taken) return;
+  ticket.taken = true;
+  if (solve_in_flight_.get() == &ticket) solve_in_flight_.reset();
+  if (ticket.failed || !ticket.job || !session_ || ticket.generation != generation_) return;
   try {
-    session_->AdoptWindowSolve(std::move(job));
+    session_->AdoptWindowSolve(std::move(ticket.job));
   } catch (const std::exception& e) {
-    Deltas deltas;
-    SessionFailed(std::string("AdoptWindowSolve threw: ") + e.what(), SteadyNowNs(), &deltas);
-    Apply(&deltas);
-    return;
+    SessionFailed(std::string("AdoptWindowSolve threw: ") + e.what(), now_ns, deltas);
   }
-  TakeSolve();
 }
 
 void StreamProcessor::EndEpoch(const std::string& reason, int64_t now_ns, Deltas* deltas,
@@ -308,8 +318,10 @@ void StreamProcessor::EndEpoch(const std::string& reason, int64_t now_ns, Deltas
   m.frames_published = frames_published_epoch_;
   m.reason = reason;
   if (!sink_->Publish(std::move(m))) metrics_->AddReject("publish_overflow");
-  spdlog::info("stream '{}': epoch {} ended ({}), {} frames published", stream_id_, epoch_, reason,
-               frames_published_epoch_);
+  const streaming::SessionCounters* c = session_ ? &session_->counters() : nullptr;
+  spdlog::info("stream '{}': epoch {} ended ({}), {} frames published, {} window solves adopted ({} late)",
+               stream_id_, epoch_, reason, frames_published_epoch_, c ? c->solves_adopted : 0,
+               c ? c->solves_late : 0);
 }
 
 void StreamProcessor::Feed(std::vector<IngestedFrame>* released, int64_t now_ns, Deltas* deltas) {
@@ -331,9 +343,17 @@ void StreamProcessor::FeedOne(IngestedFrame frame, int64_t now_ns, Deltas* delta
     SessionFailed("no session", now_ns, deltas);
     return;
   }
+  if (options_.wait_for_late_solves && solve_in_flight_ &&
+      session_pushed_ >= solve_in_flight_->adopt_at) {
+    // Due now and not back yet: this stream waits (wait_for_late_solves).
+    auto ticket = solve_in_flight_;
+    ticket->WaitDone();
+    Adopt(*ticket, now_ns, deltas);
+  }
   ready_.clear();
   const int64_t t0 = SteadyNowNs();
   Status status;
+  ++session_pushed_;
   try {
     status = session_->Push(in_session_.back().frame, &ready_);
   } catch (const std::exception& e) {
@@ -487,7 +507,13 @@ void StreamProcessor::TakeSolve() {
   } catch (...) {
     return;  // no solve this time; the per-frame path is unaffected
   }
-  if (job) sink_->SubmitSolve(std::move(job), generation_);
+  if (!job) return;
+  auto ticket = std::make_shared<SolveTicket>();
+  ticket->adopt_at = job->adopt_at_frame();
+  ticket->job = std::move(job);
+  ticket->generation = generation_;
+  solve_in_flight_ = ticket;
+  sink_->SubmitSolve(std::move(ticket));
 }
 
 void StreamProcessor::Apply(Deltas* d) {

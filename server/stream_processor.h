@@ -31,17 +31,24 @@
 // replaced by a fresh one.
 //
 // Window solves: after each push the processor takes the session's due
-// window solve, if any, and hands it to the sink (which runs it elsewhere and
-// calls OnSolveDone on this processor's thread). A solve returning after its
-// session was replaced is discarded.
+// window solve, if any, and hands it to the sink as a SolveTicket (the sink
+// runs it elsewhere, marks it done and calls OnSolveDone on this processor's
+// strand). A solve returning after its session was replaced is discarded.
+// With wait_for_late_solves, a stream whose solve is not back by the frame it
+// is due at waits for it before pushing that frame (only that stream waits),
+// which makes the output a pure function of the input, equal to `mend fill`
+// (streaming::FillByStreaming); otherwise the per-frame path never waits and a
+// late solve is adopted when it arrives (counted as late).
 //
 // Thread safety: none; one strand owns a processor. The metrics object is
 // shared and thread safe. The sink is called on the owning strand.
 #ifndef MEND_SERVER_STREAM_PROCESSOR_H_
 #define MEND_SERVER_STREAM_PROCESSOR_H_
 
+#include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <mutex>
 #include <functional>
 #include <memory>
 #include <string>
@@ -58,6 +65,32 @@
 
 namespace mend::server {
 
+// One background window solve in flight. The sink's worker runs job->Run(),
+// then calls MarkDone(); the processor adopts it once (OnSolveDone, or
+// earlier when it waits for a late one).
+struct SolveTicket {
+  std::unique_ptr<streaming::WindowSolveJob> job;
+  uint64_t generation = 0;  // the session it belongs to
+  uint64_t adopt_at = 0;    // session frames pushed when it is due
+  bool failed = false;      // Run() threw: nothing to adopt
+
+  void MarkDone() {
+    {
+      std::lock_guard lock(mu);
+      done = true;
+    }
+    cv.notify_all();
+  }
+  void WaitDone() {
+    std::unique_lock lock(mu);
+    cv.wait(lock, [&] { return done; });
+  }
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  bool taken = false;  // adopted or discarded (processor's strand only)
+};
+
 // Where a processor's output goes.
 class StreamSink {
  public:
@@ -65,9 +98,10 @@ class StreamSink {
   // Queues a message for the publisher; false when the queue is full (the
   // message is dropped and the processor counts it). Never blocks.
   virtual bool Publish(OutboundMessage message) = 0;
-  // Runs `job` off this thread, then calls OnSolveDone(job, generation) on
-  // the processor's strand.
-  virtual void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) = 0;
+  // Runs ticket->job->Run() off this thread (setting ticket->failed if it
+  // throws), then ticket->MarkDone(), then OnSolveDone(ticket) on the
+  // processor's strand.
+  virtual void SubmitSolve(std::shared_ptr<SolveTicket> ticket) = 0;
 };
 
 using SessionFactory = std::function<Result<std::unique_ptr<streaming::Session>>(
@@ -80,6 +114,8 @@ struct StreamProcessorOptions {
   int reorder_frames = 4;
   int64_t idle_timeout_ns = 5'000'000'000;
   int64_t log_interval_ns = 10'000'000'000;
+  // See "Window solves" above. Default false: the per-frame path never waits.
+  bool wait_for_late_solves = false;
   // Session options for a stream of this rate (DaemonConfig::SessionOptionsForRate).
   std::function<Result<streaming::SessionOptions>(double rate_hz)> session_options;
 };
@@ -106,7 +142,7 @@ class StreamProcessor {
   // the number of frames flushed.
   uint64_t OnReset(int64_t now_ns);
   void OnShutdown(int64_t now_ns);
-  void OnSolveDone(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation);
+  void OnSolveDone(const std::shared_ptr<SolveTicket>& ticket);
 
   const std::string& stream_id() const { return stream_id_; }
   StreamState state() const { return state_; }
@@ -137,6 +173,8 @@ class StreamProcessor {
   void SessionFailed(const std::string& what, int64_t now_ns, Deltas* deltas);
   void Reject(const std::string& cause, const std::string& detail, int64_t now_ns, Deltas* deltas);
   void TakeSolve();
+  // Adopts the ticket into the current session (once), if it is its own.
+  void Adopt(SolveTicket& ticket, int64_t now_ns, Deltas* deltas);
   void Apply(Deltas* deltas);
 
   std::string stream_id_;
@@ -151,6 +189,8 @@ class StreamProcessor {
   StreamState state_ = StreamState::kEnded;
   std::unique_ptr<streaming::Session> session_;
   uint64_t generation_ = 0;  // incremented per session created
+  uint64_t session_pushed_ = 0;  // frames pushed into the current session
+  std::shared_ptr<SolveTicket> solve_in_flight_;
   Sequencer sequencer_;
   std::deque<IngestedFrame> in_session_;  // pushed to the session, not yet released
   std::vector<IngestedFrame> released_;   // scratch

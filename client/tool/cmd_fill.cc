@@ -33,7 +33,7 @@ const char* kUsage =
     "                      local, global, hold: the engine's own models;\n"
     "                      any other: a window solver (mend eval --method all lists them)\n"
     "  --lookahead-ms N    stream methods: frames of future context, in ms (default 0)\n"
-    "  --window-ms N       stream methods: history the models learn from (default 4000)\n"
+    "  --window-ms N       stream methods: history the models learn from (default: mendd's)\n"
     "  --param K=V,...     window solvers: their parameters\n"
     "  --states FILE.csv   stream methods: also write each marker's state per frame\n"
     "  --keep-unlabelled   keep unlabelled '*N' channels (dropped by default)\n"

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <thread>
 
 #include "streaming/session_timing.h"
 
@@ -23,10 +24,17 @@ class RecordingSink : public StreamSink {
     messages.push_back(std::move(m));
     return true;
   }
-  void SubmitSolve(std::unique_ptr<streaming::WindowSolveJob> job, uint64_t generation) override {
-    job->Run();
-    solves.emplace_back(std::move(job), generation);
+  void SubmitSolve(std::shared_ptr<SolveTicket> ticket) override {
+    if (defer_solves) {
+      deferred.push_back(std::move(ticket));
+      return;
+    }
+    ticket->job->Run();
+    ticket->MarkDone();
+    solves.push_back(std::move(ticket));
   }
+  bool defer_solves = false;                          // run later, by hand
+  std::vector<std::shared_ptr<SolveTicket>> deferred;
   std::vector<uint64_t> FrameSequences() const {
     std::vector<uint64_t> out;
     for (const auto& m : messages)
@@ -40,7 +48,7 @@ class RecordingSink : public StreamSink {
   }
   bool full = false;
   std::vector<OutboundMessage> messages;
-  std::vector<std::pair<std::unique_ptr<streaming::WindowSolveJob>, uint64_t>> solves;
+  std::vector<std::shared_ptr<SolveTicket>> solves;
 };
 
 constexpr int kMarkers = 6;
@@ -398,12 +406,79 @@ TEST(StreamProcessor, SolveOfAReplacedSessionIsDiscarded) {
   fx.processor.OnDescription(Description(1), 0);
   for (uint64_t q = 0; q < 300 && fx.sink.solves.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
   ASSERT_FALSE(fx.sink.solves.empty()) << "the session never scheduled a window solve";
-  auto [job, generation] = std::move(fx.sink.solves.front());
+  auto ticket = fx.sink.solves.front();
   fx.sink.solves.clear();
   fx.processor.OnDescription(Description(2), 0);  // new session
-  fx.processor.OnSolveDone(std::move(job), generation);  // must be ignored, not crash
+  fx.processor.OnSolveDone(ticket);               // must be ignored, not crash
   fx.processor.OnFrame(MakeFrame(0, 2), 0);
   EXPECT_EQ(fx.metrics->Snapshot().solves, 0u);
+}
+
+// The daemon's way (solves back in time, adopted on arrival) and the strict
+// way (wait for a late solve) both give exactly FillByStreaming's output.
+TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
+  streaming::Motion motion;
+  motion.rate_hz = kRate;
+  const int frames = 400;
+  motion.Resize(frames, kMarkers);
+  for (int m = 0; m < kMarkers; ++m) motion.labels[m] = "M" + std::to_string(m);
+  for (int f = 0; f < frames; ++f) {
+    const IngestedFrame in = MakeFrame(uint64_t(f));
+    motion.position_mm.row(f) = in.frame.position_mm.transpose();
+    for (int m = 0; m < kMarkers; ++m) motion.observed(f, m) = in.frame.observed[m] != 0;
+  }
+  for (int f = 150; f < 260; ++f) motion.observed(f, 4) = false;  // a long gap
+  streaming::SessionTiming timing;
+  timing.lookahead_ms = 50;
+  timing.window_ms = 2000;
+  auto options = streaming::SessionOptionsFromTiming(kRate, timing);
+  ASSERT_TRUE(options.ok());
+  auto offline = streaming::FillByStreaming(motion, *options);
+  ASSERT_TRUE(offline.ok());
+
+  for (bool wait : {false, true}) {
+    StreamProcessorOptions po = Options(50.0);
+    po.wait_for_late_solves = wait;
+    Fixture fx(po);
+    fx.sink.defer_solves = true;
+    fx.processor.OnDescription(Description(1), 0);
+    std::vector<std::thread> runners;
+    for (int f = 0; f < frames; ++f) {
+      IngestedFrame in;
+      in.epoch = 1;
+      in.frame = motion.FrameAt(f);
+      fx.processor.OnFrame(std::move(in), 0);
+      for (auto& t : fx.sink.deferred) {
+        if (wait) {
+          // Run elsewhere; its completion never reaches the strand, so only
+          // waiting for it at the due frame can adopt it.
+          runners.emplace_back([t] {
+            t->job->Run();
+            t->MarkDone();
+          });
+        } else {
+          // Back at once, before the frame it is due at.
+          t->job->Run();
+          t->MarkDone();
+          fx.processor.OnSolveDone(t);
+        }
+      }
+      fx.sink.deferred.clear();
+    }
+    for (auto& r : runners) r.join();
+    fx.processor.OnEnd(1, frames - 1, 0);
+    int f = 0;
+    for (const auto& m : fx.sink.messages) {
+      if (m.kind != OutboundMessage::Kind::kFrame) continue;
+      ASSERT_LT(f, frames);
+      for (int k = 0; k < 3 * kMarkers; ++k)
+        ASSERT_EQ(m.frame.position_mm[k], offline->motion.position_mm(f, k)) << wait << " " << f;
+      ++f;
+    }
+    EXPECT_EQ(f, frames);
+    EXPECT_GT(fx.metrics->Snapshot().solves, 0u);
+    EXPECT_EQ(fx.metrics->Snapshot().solves_late, 0u);
+  }
 }
 
 }  // namespace
