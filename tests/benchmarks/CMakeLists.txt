@@ -1,0 +1,7 @@
+find_package(benchmark REQUIRED)
+file(GLOB MEND_BENCHMARK_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_benchmark.cc)
+foreach(src ${MEND_BENCHMARK_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE mend::streaming benchmark::benchmark)
+endforeach()
