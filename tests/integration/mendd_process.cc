@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
 #include <thread>
 
@@ -88,11 +90,32 @@ Result<int> Process::Wait(std::chrono::milliseconds timeout) {
   return code_;
 }
 
+namespace {
+// Every temporary directory of this test process, removed when it exits.
+struct TempDirs {
+  std::mutex mu;
+  std::vector<std::string> dirs;
+  ~TempDirs() {
+    for (const auto& d : dirs) {
+      std::error_code ec;
+      std::filesystem::remove_all(d, ec);
+    }
+  }
+};
+TempDirs& AllTempDirs() {
+  static TempDirs dirs;
+  return dirs;
+}
+}  // namespace
+
 std::string TempDir(const std::string& name) {
   static std::atomic<int> counter{0};
   std::string dir = "/tmp/mend-it-" + std::to_string(getpid()) + "-" + name + "-" +
                     std::to_string(counter++);
   mkdir(dir.c_str(), 0755);
+  TempDirs& all = AllTempDirs();
+  std::lock_guard lock(all.mu);
+  all.dirs.push_back(dir);
   return dir;
 }
 
