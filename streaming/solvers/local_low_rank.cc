@@ -13,8 +13,10 @@ namespace mend::streaming::solvers {
 Status LocalLowRankOptions::Validate() const {
   if (max_groups < 1) return Status::InvalidArgument("max_groups must be >= 1");
   if (!(rigidity_scale_mm > 0)) return Status::InvalidArgument("rigidity_scale_mm must be > 0");
+  if (!(align_scale_mm > 0)) return Status::InvalidArgument("align_scale_mm must be > 0");
   if (!(min_weight >= 0) || min_weight >= 1) return Status::InvalidArgument("min_weight must be in [0, 1)");
   if (min_markers < 3) return Status::InvalidArgument("min_markers must be >= 3");
+  if (!(p > 0) || p > 1) return Status::InvalidArgument("p must be in (0, 1]");
   if (Status s = rigid.Validate(); !s.ok()) return s;
   return path.Validate();
 }
@@ -94,15 +96,37 @@ Status LocalLowRankSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
   bool any_diverged = false;
   std::string widths;
   for (const std::vector<int>& group : groups) {
-    // Weights of every marker for this group.
-    Eigen::VectorXd weight(markers);
+    // Weights of every marker for this group: a broad one for the low-rank
+    // fit, a sharp one (markers on the targets' own segment) for the frame.
+    Eigen::VectorXd weight(markers), align_weight(markers);
     for (int j = 0; j < markers; ++j) {
       double s = std::numeric_limits<double>::infinity();
       for (int t : group) s = std::min(s, rigidity(j, t));
       const double r = s / options_.rigidity_scale_mm;
       weight(j) = 1.0 / (1.0 + r * r);
+      const double a = s / options_.align_scale_mm;
+      align_weight(j) = 1.0 / (1.0 + a * a * a * a);
     }
-    for (int t : group) weight(t) = 1.0;
+    for (int t : group) weight(t) = align_weight(t) = 1.0;
+    if (!options_.align_on_partners) {
+      align_weight = weight;
+    } else {
+      // Weighted least squares has no breakdown point: a marker across a
+      // joint with a small weight still drags the fit by its large residual.
+      // So the frame is fitted on the rigid partners only (a_j >= 0.1), and
+      // on at least the 3 most rigid non-targets. Partners are rigid, so it
+      // does not matter which of them a frame shows: gaps in them are fine.
+      std::vector<int> by_rigidity;
+      for (int j = 0; j < markers; ++j) {
+        if (std::find(group.begin(), group.end(), j) == group.end()) by_rigidity.push_back(j);
+      }
+      std::stable_sort(by_rigidity.begin(), by_rigidity.end(),
+                       [&](int a, int b) { return align_weight(a) > align_weight(b); });
+      for (size_t i = 0; i < by_rigidity.size(); ++i) {
+        const int j = by_rigidity[i];
+        if (i >= 3 && align_weight(j) < 0.1) align_weight(j) = 0.0;
+      }
+    }
     std::vector<int> order(markers);
     std::iota(order.begin(), order.end(), 0);
     std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return weight(a) > weight(b); });
@@ -117,19 +141,22 @@ Status LocalLowRankSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
     // Sub-window.
     Eigen::MatrixXd sub_x(frames, 3 * width), sub_init(frames, 3 * width);
     Mask sub_mask(frames, width);
-    Eigen::VectorXd sub_weight(width);
+    Eigen::VectorXd sub_weight(width), sub_align(width);
     for (int k = 0; k < width; ++k) {
       const int j = selected[k];
       sub_x.middleCols(3 * k, 3) = x.middleCols(3 * j, 3);
       sub_init.middleCols(3 * k, 3) = initial.middleCols(3 * j, 3);
       sub_mask.col(k) = observed.col(j);
       sub_weight(k) = weight(j);
+      sub_align(k) = align_weight(j);
     }
     // Unobserved values are unspecified: zero them so nothing reads garbage.
     RestoreObserved(sub_x, sub_mask, &sub_init);
     std::vector<RigidTransform> transforms;
     if (options_.local_rigid) {
-      const RigidAlignment align = AlignWindow(sub_x, sub_mask, options_.rigid, sub_weight);
+      RigidNormalizationOptions rigid = options_.rigid;
+      if (options_.align_on_partners) rigid.gappy_weight = 1.0;  // the prior already picked rigid partners
+      const RigidAlignment align = AlignWindow(sub_x, sub_mask, rigid, sub_align);
       transforms = align.frame_to_reference;
       sub_x = TransformWindow(sub_x, transforms, false);
       sub_init = TransformWindow(sub_init, transforms, false);
@@ -138,9 +165,13 @@ Status LocalLowRankSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
     for (int k = 0; k < width; ++k) column_scale.segment(3 * k, 3).setConstant(sub_weight(k));
     sub_x = sub_x.array().rowwise() * column_scale.array();
     sub_init = sub_init.array().rowwise() * column_scale.array();
+    const double p = options_.p;
+    const double c_p = SchattenThresholdConstant(p);
     ProximalPathResult r = RunProximalPath(
-        sub_x, sub_mask, sub_init, warm, options_.path, [](double lambda, const Eigen::VectorXd&) -> SpectralMap {
-          return [lambda](double s, int) { return std::max(s - lambda, 0.0); };
+        sub_x, sub_mask, sub_init, warm, options_.path, [p, c_p](double lambda, const Eigen::VectorXd&) -> SpectralMap {
+          if (p >= 1.0) return [lambda](double s, int) { return std::max(s - lambda, 0.0); };
+          const double penalty = std::pow(lambda / c_p, 2.0 - p);
+          return [penalty, p](double s, int) { return GeneralizedSoftThreshold(s, penalty, p); };
         });
     out->summary.iterations += r.iterations;
     out->summary.rank = std::max(out->summary.rank, r.rank);
@@ -168,9 +199,12 @@ Result<std::unique_ptr<WindowSolver>> MakeLocalLowRankSolver(const SolverParams&
   ParamReader reader("local_low_rank", params);
   reader.Read("max_groups", &o.max_groups);
   reader.Read("rigidity_scale_mm", &o.rigidity_scale_mm);
+  reader.Read("align_scale_mm", &o.align_scale_mm);
+  reader.Read("align_on_partners", &o.align_on_partners);
   reader.Read("min_weight", &o.min_weight);
   reader.Read("min_markers", &o.min_markers);
   reader.Read("local_rigid", &o.local_rigid);
+  reader.Read("p", &o.p);
   ReadPathParams(&reader, &o.path);
   if (Status s = reader.Finish(); !s.ok()) return s;
   if (Status s = o.Validate(); !s.ok()) return Status::InvalidArgument("local_low_rank: " + s.message());

@@ -12,7 +12,9 @@
 // several joints ~0. The markers with w_j >= min_weight (at least
 // min_markers of them, best first) form the sub-window, which is
 //   1. rigidly aligned on the body part (rigid_normalization.h AlignWindow
-//      with prior weights w: the part's own frame of reference),
+//      with prior weights w, fitted on the markers seen throughout the
+//      window; or, with align_on_partners, on the rigid partners only,
+//      a_j = 1 / (1 + (s_j / align_scale_mm)^4), at least 3 of them),
 //   2. scaled column-wise by w (so the low-rank fit is accurate where it
 //      matters: near the targets),
 //   3. completed by the soft-impute path (proximal_path.h):
@@ -45,9 +47,18 @@ namespace mend::streaming::solvers {
 struct LocalLowRankOptions {
   int max_groups = 8;                // target groups solved separately (>= 1)
   double rigidity_scale_mm = 20.0;   // distance std at which a neighbour weighs 1/2 (> 0)
+  // Frame of reference of a sub-window: false (default) = Kabsch with the
+  // weights w on the markers seen throughout the window (the fit never
+  // depends on which markers a frame shows; on HDM and 85_02 this is the
+  // more accurate choice, since skin-mounted "rigid" partners are not rigid
+  // and three or four of them give a noisier frame than many weighted ones);
+  // true = only the rigid partners a_j (exact for truly rigid segments).
+  bool align_on_partners = false;
+  double align_scale_mm = 10.0;      // a_j scale when align_on_partners (> 0)
   double min_weight = 0.05;          // neighbours below this weight are left out (in [0, 1))
   int min_markers = 8;               // sub-window keeps at least this many markers (>= 3)
   bool local_rigid = true;           // align each sub-window on its body part
+  double p = 0.5;                    // Schatten exponent of the penalty (1 = nuclear norm; < 1: GST, schatten_p.h)
   RigidNormalizationOptions rigid;   // for the local alignment
   ProximalPathOptions path;          // inner soft-impute path
   Status Validate() const;
@@ -65,7 +76,7 @@ class LocalLowRankSolver final : public WindowSolver {
   LocalLowRankOptions options_;
 };
 
-// Parameters: max_groups, rigidity_scale_mm, min_weight, min_markers,
+// Parameters: max_groups, rigidity_scale_mm, align_scale_mm, min_weight, min_markers,
 // local_rigid, and the path keys of soft_impute.
 Result<std::unique_ptr<WindowSolver>> MakeLocalLowRankSolver(const SolverParams& params);
 

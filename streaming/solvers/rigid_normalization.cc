@@ -80,6 +80,7 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
     for (int f = 0; f < frames; ++f) {
       const int n = static_cast<int>(observed.row(f).count());
       if (n == 0) continue;
+      int positive = 0;
       Eigen::Matrix3Xd from(3, n), to(3, n);
       Eigen::VectorXd w(n);
       int k = 0;
@@ -88,10 +89,11 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
         from.col(k) = x.block(f, 3 * m, 1, 3).transpose();
         to.col(k) = a.reference.col(m);
         w(k) = o.weighted ? a.weights(m) : prior(m);
+        positive += w(k) > 0 ? 1 : 0;
         ++k;
       }
       a.frame_to_reference[f] = FitRigid(from, to, w);
-      good[f] = n >= 3;
+      good[f] = positive >= 3;
     }
     // Frames without a usable rotation borrow the nearest good frame's, and
     // re-fit only the translation.
@@ -119,6 +121,14 @@ RigidAlignment AlignWindow(const Eigen::MatrixXd& x, const Mask& observed, const
         const double w = o.weighted ? a.weights(m) : prior(m);
         sum += w * (a.reference.col(m) - t.rotation * x.block(f, 3 * m, 1, 3).transpose());
         wsum += w;
+      }
+      if (!(wsum > 0)) {
+        // No weighted marker visible: the translation from all visible ones.
+        for (int m = 0; m < markers; ++m) {
+          if (!observed(f, m)) continue;
+          sum += a.reference.col(m) - t.rotation * x.block(f, 3 * m, 1, 3).transpose();
+          wsum += 1.0;
+        }
       }
       t.translation = wsum > 0 ? Eigen::Vector3d(sum / wsum) : a.frame_to_reference[g].translation;
       a.frame_to_reference[f] = t;

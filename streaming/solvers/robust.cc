@@ -1,6 +1,8 @@
 #include "streaming/solvers/robust.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "streaming/solvers/soft_impute.h"
 
@@ -10,22 +12,40 @@ Status RobustOptions::Validate() const {
   if (!std::isfinite(admm.outlier_threshold_mm)) {
     return Status::InvalidArgument("outlier_threshold_mm must be finite for the robust solver");
   }
+  if (!(detection_lambda_ratio > 0) || detection_lambda_ratio >= 1) {
+    return Status::InvalidArgument("detection_lambda_ratio must be in (0, 1)");
+  }
   return admm.Validate();
 }
 
 Status RobustSolver::SolveImpl(const WindowProblem& problem, WindowSolution* out) const {
-  SmoothLowRankResult r = SolveSmoothLowRank(problem.positions_mm, problem.observed, InitialFill(problem), options_.admm);
+  const Mask& observed = problem.observed;
+  // Stage 1: detection with E on and a coarse final lambda, so the low-rank
+  // part cannot bend to fit a spike or a swap.
+  SmoothLowRankOptions detect = options_.admm;
+  detect.lambda_min_ratio = std::max(options_.detection_lambda_ratio, detect.lambda_min_ratio);
+  SmoothLowRankResult d = SolveSmoothLowRank(problem.positions_mm, observed, InitialFill(problem), detect);
+  Mask outliers = d.outliers.size() ? d.outliers : Mask::Constant(problem.frame_count(), problem.marker_count(), false);
+  const long outlier_count = static_cast<long>(outliers.count());
+  // Stage 2: the ordinary smooth low-rank completion with the outliers
+  // treated as missing (E off), started from the detection fit.
+  SmoothLowRankOptions refine = options_.admm;
+  refine.outlier_threshold_mm = std::numeric_limits<double>::infinity();
+  const Mask kept = observed && !outliers;
+  Eigen::MatrixXd start = d.completed;
+  if (!start.allFinite()) start = InitialFill(problem);
+  SmoothLowRankResult r = SolveSmoothLowRank(problem.positions_mm, kept, start, refine);
   out->completed_mm = std::move(r.completed);
-  out->summary.iterations = r.iterations;
+  out->summary.iterations = d.iterations + r.iterations;
   out->summary.final_residual = r.final_residual;
   out->summary.rank = r.rank;
   out->summary.termination = r.converged ? Termination::kConverged : Termination::kMaxIterations;
-  const long outliers = r.outliers.size() ? static_cast<long>(r.outliers.count()) : 0;
   if (options_.override_observed) {
-    out->summary.overridden = r.outliers.size() ? r.outliers : Mask::Constant(problem.frame_count(), problem.marker_count(), false);
-    out->summary.notes = std::to_string(outliers) + " observed marker-frames overridden as outliers";
+    out->summary.overridden = std::move(outliers);
+    out->summary.notes = std::to_string(outlier_count) + " observed marker-frames overridden as outliers";
   } else {
-    out->summary.notes = std::to_string(outliers) + " observed marker-frames look like outliers (kept; override_observed=1 replaces them)";
+    out->summary.notes = std::to_string(outlier_count) +
+                         " observed marker-frames look like outliers (kept; override_observed=1 replaces them)";
   }
   return Status::Ok();
 }
@@ -35,6 +55,7 @@ Result<std::unique_ptr<WindowSolver>> MakeRobustSolver(const SolverParams& param
   ParamReader reader("robust", params);
   reader.Read("outlier_threshold_mm", &o.admm.outlier_threshold_mm);
   reader.Read("override_observed", &o.override_observed);
+  reader.Read("detection_lambda_ratio", &o.detection_lambda_ratio);
   reader.Read("smoothness", &o.admm.smoothness);
   reader.Read("rho", &o.admm.rho);
   reader.Read("path_steps", &o.admm.path_steps);

@@ -4,7 +4,13 @@
 //   min_{L, E}  lambda ||L||_* + 1/2 ||P_Omega(M - L - E)||_F^2
 //               + beta/2 ||D L||_F^2 + tau_E sum_{(f,m) in Omega} ||E_{f,m}||_2
 //
-// solved by the ADMM of smooth_low_rank.h with E on. E is group-sparse per
+// solved by the ADMM of smooth_low_rank.h with E on, in two stages:
+//   1. detection: the problem above with a coarse final lambda
+//      (detection_lambda_ratio * sigma_1), so the low-rank part is too stiff
+//      to bend around a spike or a swap and E takes them;
+//   2. refinement: E off, the marker-frames with E != 0 treated as missing,
+//      the usual fine lambda path, started from the detection fit.
+// E is group-sparse per
 // marker-frame: a spike (one bad frame) or a swapped pair of labels (two
 // markers exchanging positions for a stretch) corrupts all three coordinates
 // of a marker at once and leaves a residual far above tau_E against the
@@ -38,6 +44,7 @@ struct RobustOptions {
     return o;
   }();
   bool override_observed = false;   // replace detected outliers (see above)
+  double detection_lambda_ratio = 0.05;  // final lambda / sigma_1 of the detection stage, in (0, 1)
   Status Validate() const;
 };
 
@@ -55,7 +62,7 @@ class RobustSolver final : public WindowSolver {
 };
 
 // Parameters: outlier_threshold_mm, override_observed, and the keys of
-// smooth_low_rank (smoothness, rho, path_steps, lambda_min_ratio,
+// detection_lambda_ratio, smooth_low_rank (smoothness, rho, path_steps, lambda_min_ratio,
 // max_iterations, tolerance).
 Result<std::unique_ptr<WindowSolver>> MakeRobustSolver(const SolverParams& params);
 

@@ -17,10 +17,7 @@ Status SchattenPOptions::Validate() const {
 
 Status SchattenPSolver::SolveImpl(const WindowProblem& problem, WindowSolution* out) const {
   const double p = options_.p;
-  const double base = 2.0 * (1.0 - p);
-  // c_p: the GST threshold for unit penalty weight (soft threshold when p = 1).
-  const double c_p = p >= 1.0 ? 1.0
-                              : std::pow(base, 1.0 / (2.0 - p)) + p * std::pow(base, (p - 1.0) / (2.0 - p));
+  const double c_p = SchattenThresholdConstant(p);
   const bool weighted = options_.weighted;
   const double eps = options_.weight_epsilon;
   const int gst_iterations = options_.gst_iterations;

@@ -116,4 +116,10 @@ double GeneralizedSoftThreshold(double s, double lambda, double p, int iteration
   return std::max(x, 0.0);
 }
 
+double SchattenThresholdConstant(double p) {
+  if (p >= 1.0) return 1.0;
+  const double base = 2.0 * (1.0 - p);
+  return std::pow(base, 1.0 / (2.0 - p)) + p * std::pow(base, (p - 1.0) / (2.0 - p));
+}
+
 }  // namespace mend::streaming::solvers

@@ -58,6 +58,10 @@ Eigen::MatrixXd ApplySpectralMap(const Eigen::MatrixXd& a, const SpectralMap& ph
 // (`iterations` steps; 10 reach 1e-10 relative on the shapes seen here).
 double GeneralizedSoftThreshold(double s, double lambda, double p, int iterations = 10);
 
+// c_p with tau_p(lambda) = c_p lambda^(1/(2-p)) (1 for p = 1): so a penalty
+// weight (t / c_p)^(2-p) zeroes exactly the singular values below t.
+double SchattenThresholdConstant(double p);
+
 }  // namespace mend::streaming::solvers
 
 #endif  // MEND_STREAMING_SOLVERS_SPECTRAL_H_

@@ -68,19 +68,31 @@ Status TrajectorySolver::SolveImpl(const WindowProblem& problem, WindowSolution*
   // Unobserved values are unspecified: zero them before rearranging.
   Eigen::MatrixXd clean = Eigen::MatrixXd::Zero(problem.positions_mm.rows(), problem.positions_mm.cols());
   RestoreObserved(problem.positions_mm, problem.observed, &clean);
+  // Each marker relative to its own observed mean: otherwise the rows carry
+  // the markers' offsets (metres) and every lambda scaled to sigma_1 is far
+  // too coarse for the motion (millimetres).
+  Eigen::RowVectorXd marker_mean = Eigen::RowVectorXd::Zero(clean.cols());
+  for (int m = 0; m < problem.marker_count(); ++m) {
+    const double n = static_cast<double>(problem.observed.col(m).count());
+    if (n == 0) continue;
+    for (int f = 0; f < problem.frame_count(); ++f) {
+      if (problem.observed(f, m)) marker_mean.segment(3 * m, 3) += clean.block(f, 3 * m, 1, 3) / n;
+    }
+  }
+  clean.rowwise() -= marker_mean;
   const Eigen::MatrixXd t = ToTrajectories(clean, layout);
   const Mask t_mask = ToTrajectoryMask(problem.observed, layout);
   WindowProblem inner(t, t_mask);  // no skeleton: rows are not frames any more
   WarmStart warm;
   if (problem.warm_start != nullptr && problem.warm_start->completed_mm.size() != 0) {
-    warm.completed_mm = ToTrajectories(problem.warm_start->completed_mm, layout);
+    warm.completed_mm = ToTrajectories(problem.warm_start->completed_mm.rowwise() - marker_mean, layout);
     inner.warm_start = &warm;
   }
   Result<WindowSolution> solved = inner_->Solve(inner);
   if (!solved.ok()) return solved.status();
   out->summary = solved->summary;
   out->summary.overridden = Mask();
-  out->completed_mm = FromTrajectories(solved->completed_mm, layout);
+  out->completed_mm = FromTrajectories(solved->completed_mm, layout).rowwise() + marker_mean;
   out->summary.notes += (out->summary.notes.empty() ? "" : "; ") + std::string("trajectory: l ") +
                         std::to_string(layout.segment) + ", stride " + std::to_string(layout.stride);
   return Status::Ok();

@@ -16,6 +16,8 @@
 // helps short gaps; a gap longer than l leaves whole rows unobserved, which
 // no row-space model can fill better than its mean, so use l >= the gaps
 // expected, or the frame representation for long gaps.
+// Each marker is first taken relative to its observed mean (added back
+// after), so the rows describe motion, not where the markers sit.
 // Warm starts are rearranged the same way. Cost: the inner solve on an
 // (M * F / stride) x 3l matrix.
 #ifndef MEND_STREAMING_SOLVERS_TRAJECTORY_H_
