@@ -6,7 +6,6 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
-#include <Eigen/Sparse>
 
 #include "streaming/solvers/marker_tensor.h"
 
@@ -25,27 +24,40 @@ Eigen::MatrixXd KhatriRao(const Eigen::MatrixXd& b, const Eigen::MatrixXd& c) {
   return k;
 }
 
-// Solves a * gram = rhs for a (gram symmetric positive semidefinite), with a
-// tiny ridge so a vanished component cannot make it singular.
-Eigen::MatrixXd SolveGram(const Eigen::MatrixXd& gram, const Eigen::MatrixXd& rhs) {
-  const Eigen::Index r = gram.rows();
-  const double ridge = 1e-12 * std::max(gram.trace() / static_cast<double>(r), 1e-300);
-  Eigen::MatrixXd g = gram;
-  g.diagonal().array() += ridge;
-  return g.ldlt().solve(rhs.transpose()).transpose();
-}
-
-// D^T D for the difference operator of the given order on n samples.
-Eigen::SparseMatrix<double> DifferenceGram(Eigen::Index n, int order) {
-  std::vector<Eigen::Triplet<double>> t;
-  const std::vector<double> stencil = order == 1 ? std::vector<double>{-1, 1} : std::vector<double>{1, -2, 1};
-  const Eigen::Index width = static_cast<Eigen::Index>(stencil.size());
-  Eigen::SparseMatrix<double> d(std::max<Eigen::Index>(n - width + 1, 0), n);
-  for (Eigen::Index i = 0; i + width <= n; ++i) {
-    for (Eigen::Index j = 0; j < width; ++j) t.emplace_back(i, i + j, stencil[j]);
+// The temporal block of smooth CP: minimises over A (F x R)
+//   sum_f |W_f (y_f - a_f K^T)|^2 + alpha sum_f |a_{f+1} - a_f|^2 + ridge |A|^2,
+// whose normal equations are block tridiagonal (diagonal blocks the frame's
+// observed Gram + alpha (1 or 2) I, off-diagonal blocks -alpha I). Solved by
+// block LU (block Thomas), O(F R^3); every Schur complement is positive
+// definite because the whole system is.
+// grams[frame_gram[f]] is frame f's Gram (ridge included).
+Eigen::MatrixXd SmoothTemporalBlock(const Eigen::MatrixXd& rhs, const std::vector<Eigen::MatrixXd>& grams,
+                                    const std::vector<int>& frame_gram, double alpha) {
+  const Eigen::Index frames = rhs.rows();
+  const Eigen::Index r = rhs.cols();
+  std::vector<Eigen::LLT<Eigen::MatrixXd>> schur(frames);
+  Eigen::MatrixXd z(r, frames);
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    Eigen::MatrixXd block = grams[frame_gram[f]];
+    const double neighbours = (f > 0 ? 1.0 : 0.0) + (f + 1 < frames ? 1.0 : 0.0);
+    block.diagonal().array() += alpha * neighbours;
+    Eigen::VectorXd b = rhs.row(f).transpose();
+    if (f > 0) {
+      // S_f = A_f - alpha^2 S_{f-1}^-1, z_f = b_f + alpha S_{f-1}^-1 z_{f-1}.
+      block -= alpha * alpha * schur[f - 1].solve(Eigen::MatrixXd::Identity(r, r));
+      b += alpha * schur[f - 1].solve(z.col(f - 1));
+    }
+    schur[f].compute(block);
+    z.col(f) = b;
   }
-  d.setFromTriplets(t.begin(), t.end());
-  return Eigen::SparseMatrix<double>(d.transpose() * d);
+  Eigen::MatrixXd a(frames, r);
+  Eigen::VectorXd next = schur[frames - 1].solve(z.col(frames - 1));
+  a.row(frames - 1) = next.transpose();
+  for (Eigen::Index f = frames - 2; f >= 0; --f) {
+    next = schur[f].solve(z.col(f) + alpha * next);
+    a.row(f) = next.transpose();
+  }
+  return a;
 }
 
 void NormalizeColumns(Eigen::MatrixXd* factor, Eigen::MatrixXd* carrier) {
@@ -69,7 +81,7 @@ Status CpOptions::Validate() const {
   if (max_rank < 1) return Status::InvalidArgument("cp: max_rank must be >= 1");
   if (!(energy > 0 && energy <= 1)) return Status::InvalidArgument("cp: energy must be in (0, 1]");
   if (!(smoothness >= 0) || !std::isfinite(smoothness)) return Status::InvalidArgument("cp: alpha (smoothness) must be >= 0");
-  if (difference_order != 1 && difference_order != 2) return Status::InvalidArgument("cp: order must be 1 or 2");
+  if (!(ridge >= 0) || !std::isfinite(ridge)) return Status::InvalidArgument("cp: ridge must be >= 0");
   if (max_iterations < 1) return Status::InvalidArgument("cp: max_iterations must be >= 1");
   if (!(tolerance > 0) || !std::isfinite(tolerance)) return Status::InvalidArgument("cp: tolerance must be > 0");
   return Status::Ok();
@@ -111,78 +123,87 @@ Status CpCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
   }
 
   const bool smooth = options_.smoothness > 0;
-  Eigen::SparseMatrix<double> diff_gram;
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> banded;
-  Eigen::SparseMatrix<double> identity(frames, frames);
-  if (smooth) {
-    diff_gram = DifferenceGram(frames, options_.difference_order) * options_.smoothness;
-    identity.setIdentity();
-    banded.analyzePattern(diff_gram + identity);
-  }
+  const std::vector<MissingPattern> patterns = GroupFramesByMissing(problem.observed);
+  const std::vector<std::vector<int>> missing = MissingFramesPerMarker(problem.observed);
+  const Eigen::MatrixXd& obs = w.observed;
+  const Eigen::MatrixXd start = x;
 
   Eigen::MatrixXd model = Eigen::MatrixXd::Zero(frames, 3 * markers);
   Eigen::MatrixXd previous;
+  std::vector<Eigen::MatrixXd> seen_gram(markers);  // A_obs(m)^T A_obs(m)
   double change = 0;
   int it = 0;
   bool converged = false;
   for (it = 1; it <= options_.max_iterations; ++it) {
-    // Offset block: the column mean of what the CP part does not explain.
-    mean = (x - model).colwise().mean();
-    const Eigen::MatrixXd y = x.rowwise() - mean;
-    // A block.
+    previous = x;
+    // Offset block: the observed-entry mean of what the CP part does not explain.
+    mean = MaskedColumnMean(x - model, obs);
+    const Eigen::MatrixXd ym = (x.rowwise() - mean).cwiseProduct(obs);
+    // A block: each frame's temporal row by least squares on its observed
+    // entries (jointly with the missing entries, which then take the model's
+    // values); for smooth_cp one block-tridiagonal solve couples the frames.
     Eigen::MatrixXd k = KhatriRao(b, c);
-    const Eigen::MatrixXd yk = y * k;
-    const Eigen::MatrixXd gram_a = (b.transpose() * b).cwiseProduct(c.transpose() * c);
+    const Eigen::MatrixXd basis = k.transpose();  // R x 3M
     if (!smooth) {
-      a = SolveGram(gram_a, yk);
+      a = MaskedRowLeastSquares(ym, problem.observed, patterns, basis, options_.ridge);
     } else {
-      // A G + D^T D A alpha = Y K: in the eigenbasis of G, one banded solve per
-      // component.
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram_a);
-      const Eigen::MatrixXd rhs = yk * eig.eigenvectors();
-      Eigen::MatrixXd at(frames, rank);
-      for (int r = 0; r < rank; ++r) {
-        const double lambda = std::max(eig.eigenvalues()(r), 0.0) + 1e-12;
-        banded.factorize(diff_gram + lambda * identity);
-        if (banded.info() != Eigen::Success) return Status::Internal("smooth_cp: banded factorisation failed");
-        at.col(r) = banded.solve(rhs.col(r));
+      const Eigen::MatrixXd full = basis * basis.transpose();
+      const double ridge = options_.ridge * std::max(full.trace() / rank, 1e-300);
+      std::vector<Eigen::MatrixXd> grams{full};
+      std::vector<int> frame_gram(frames, 0);
+      for (const MissingPattern& p : patterns) {
+        grams.push_back(PatternGram(full, basis, p.missing_markers));
+        for (int f : p.frames) frame_gram[f] = static_cast<int>(grams.size()) - 1;
       }
-      a = at * eig.eigenvectors().transpose();
+      for (Eigen::MatrixXd& g : grams) g.diagonal().array() += ridge;
+      a = SmoothTemporalBlock(ym * k, grams, frame_gram, options_.smoothness);
     }
-    // B and C blocks from P = Y^T A.
-    const Eigen::MatrixXd p = y.transpose() * a;
+    // B block: marker m's row by least squares on the frames where it is seen,
+    //   (A_obs^T A_obs * C^T C) b_m = sum_c c_c * (Y_obs^T A)(3m + c).
+    const Eigen::MatrixXd p = ym.transpose() * a;  // 3M x R, observed entries only
     const Eigen::MatrixXd ata = a.transpose() * a;
-    Eigen::MatrixXd mb(markers, rank);
+    const Eigen::MatrixXd ctc = c.transpose() * c;
+    const double scale_b = ata.cwiseProduct(ctc).trace() / rank;
     for (Eigen::Index m = 0; m < markers; ++m) {
-      mb.row(m) = c.row(0).cwiseProduct(p.row(3 * m)) + c.row(1).cwiseProduct(p.row(3 * m + 1)) +
-                  c.row(2).cwiseProduct(p.row(3 * m + 2));
+      seen_gram[m] = ata;
+      for (int f : missing[m]) seen_gram[m].noalias() -= a.row(f).transpose() * a.row(f);
+      const Eigen::VectorXd rhs = (c.row(0).cwiseProduct(p.row(3 * m)) + c.row(1).cwiseProduct(p.row(3 * m + 1)) +
+                                   c.row(2).cwiseProduct(p.row(3 * m + 2)))
+                                      .transpose();
+      b.row(m) = SolveProx(seen_gram[m].cwiseProduct(ctc), rhs, b.row(m).transpose(), scale_b, options_.ridge, 0.0).transpose();
     }
-    b = SolveGram(ata.cwiseProduct(c.transpose() * c), mb);
-    Eigen::MatrixXd mc = Eigen::MatrixXd::Zero(3, rank);
+    // C block: (sum_m A_obs(m)^T A_obs(m) * b_m b_m^T) c_d = sum_m b_m * (Y_obs^T A)(3m + d).
+    Eigen::MatrixXd gc = Eigen::MatrixXd::Zero(rank, rank);
+    Eigen::MatrixXd rc = Eigen::MatrixXd::Zero(3, rank);
     for (Eigen::Index m = 0; m < markers; ++m) {
-      for (int d = 0; d < 3; ++d) mc.row(d) += b.row(m).cwiseProduct(p.row(3 * m + d));
+      gc.noalias() += seen_gram[m].cwiseProduct(b.row(m).transpose() * b.row(m));
+      for (int d = 0; d < 3; ++d) rc.row(d) += b.row(m).cwiseProduct(p.row(3 * m + d));
     }
-    c = SolveGram(ata.cwiseProduct(b.transpose() * b), mc);
+    const double scale_c = gc.trace() / rank;
+    for (int d = 0; d < 3; ++d) {
+      c.row(d) = SolveProx(gc, rc.row(d).transpose(), c.row(d).transpose(), scale_c, options_.ridge, 0.0).transpose();
+    }
     NormalizeColumns(&b, &a);
     NormalizeColumns(&c, &a);
     // X block: the model fills the missing entries.
     k = KhatriRao(b, c);
     model.noalias() = a * k.transpose();
-    previous = x;
-    ImputeMissing(model.rowwise() + mean, w.observed, &x);
+    ImputeMissing(model.rowwise() + mean, obs, &x);
     if (!x.allFinite() || !a.allFinite()) {
       return Status::Internal(name_ + ": non-finite factors at sweep " + std::to_string(it));
     }
-    const Eigen::MatrixXd centred = x.rowwise() - mean;
-    change = (x - previous).norm() / std::max(centred.norm(), 1e-300);
+    change = (x - previous).norm() / std::max((x.rowwise() - mean).norm(), 1e-300);
     if (change < options_.tolerance) {
       converged = true;
       break;
     }
   }
+  KeepNeverObserved(start, problem.observed, &x);
   const Eigen::MatrixXd residual = (x.rowwise() - mean - model).cwiseProduct(w.observed);
   double objective = 0.5 * residual.squaredNorm();
-  if (smooth) objective += 0.5 * (a.transpose() * diff_gram * a).trace();
+  if (smooth && frames > 1) {
+    objective += 0.5 * options_.smoothness * (a.bottomRows(frames - 1) - a.topRows(frames - 1)).squaredNorm();
+  }
 
   out->completed_mm = std::move(x);
   out->summary.termination = converged ? Termination::kConverged : Termination::kMaxIterations;
@@ -205,12 +226,12 @@ Result<std::unique_ptr<WindowSolver>> MakeCp(const std::string& name, const Solv
   reader.Read("energy", &options.energy);
   reader.Read("max_iterations", &options.max_iterations);
   reader.Read("tolerance", &options.tolerance);
+  reader.Read("ridge", &options.ridge);
   int seed = static_cast<int>(options.seed);
   reader.Read("seed", &seed);
   options.seed = static_cast<uint64_t>(seed);
   if (smooth) {
     reader.Read("alpha", &options.smoothness);
-    reader.Read("order", &options.difference_order);
   }
   if (Status s = reader.Finish(); !s.ok()) return s;
   if (Status s = options.Validate(); !s.ok()) return Status::InvalidArgument(name + s.message().substr(2));

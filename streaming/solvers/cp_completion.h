@@ -8,20 +8,26 @@
 //   min_{X, A, B, C} 1/2 || X - [[A, B, C]] ||_F^2 + alpha/2 || D A ||_F^2
 //   s.t. P_Omega(X) = P_Omega(T)
 // is solved by block coordinate descent (survey Sec. 8.5, Alg. 5) over the
-// blocks A, B, C, X: the factor blocks are exact least-squares (ALS) updates,
-//   A (B^T B * C^T C) + alpha D^T D A = X_(1) (C (.) B)   (Sylvester, per
-//                                                          eigen-direction a
-//                                                          banded solve),
-//   B = X_(2) (C (.) A) (A^T A * C^T C)^-1,  C = X_(3) (B (.) A) (A^T A * B^T B)^-1,
-// and the X block puts the model into the missing entries (EM imputation). D
-// is the first- (or second-) difference operator on the temporal factor: the
-// quadratic 1D total-variation penalty of Eq. 34 applied to time only
-// (smoothness over markers or coordinates has no meaning). Because B and C
-// have unit columns the penalty is alpha ||D a_r||^2 with a_r carrying the
-// component's scale, i.e. Eq. 34 with alpha_1 = alpha * lambda_r^2.
+// blocks mu (a free per-coordinate offset, so that an offset plus an exact CP
+// tensor is recovered exactly), (A, X), B and C:
+//   (A, X): A and the missing entries minimised together, which makes each
+//       frame's row a_f a least-squares fit to that frame's OBSERVED entries,
+//         a_f = argmin sum_{(m,c) observed} (x_fmc - mu_mc - sum_r a_fr b_mr c_cr)^2,
+//       after which the model fills the missing entries. For smooth_cp the
+//       penalty couples neighbouring frames and the block is one block-
+//       tridiagonal solve (block Thomas, O(F R^3));
+//   B = X_(2) (C (.) A) (A^T A * C^T C)^-1,  C = X_(3) (B (.) A) (A^T A * B^T B)^-1
+//       on the filled X (exact ALS updates; with the missing entries at the
+//       model's values this is the EM / majorisation step of the masked fit).
+// D is the first-difference operator on the temporal factor: the quadratic 1D
+// total-variation penalty of Eq. 34 applied to time only (smoothness over
+// markers or coordinates has no meaning). Because B and C have unit columns
+// the penalty is alpha ||D a_r||^2 with a_r carrying the component's scale,
+// i.e. Eq. 34 with alpha_1 = alpha * lambda_r^2. Solving the temporal block on
+// the observed entries directly (rather than by EM imputation) is what makes
+// long gaps converge in tens of sweeps instead of thousands.
 //
-// The data are centred first (per coordinate column, mean over observed
-// frames; added back after). The missing entries start from the warm start's
+// The missing entries start from the warm start's
 // completion or from linear interpolation in time; the factors from a
 // deterministic seeded initialisation (the same window always gives the same
 // answer).
@@ -38,8 +44,8 @@
 // returned). summary.final_residual is that relative change; summary.objective
 // the final 1/2 ||P_Omega(X - model)||^2 (mm^2) plus the penalty.
 //
-// Cost per sweep: O(F * 3M * R + R^3) (+ O(F * R) banded solves for smooth_cp);
-// memory O(F * 3M). Typical: 50-300 sweeps.
+// Cost per sweep: O(F * 3M * R + P R^3) with P distinct missing-marker
+// patterns (O(F R^3) for smooth_cp); memory O(F * 3M) (+ F R^2 for smooth_cp).
 #ifndef MEND_STREAMING_SOLVERS_CP_COMPLETION_H_
 #define MEND_STREAMING_SOLVERS_CP_COMPLETION_H_
 
@@ -57,7 +63,8 @@ struct CpOptions {
   int max_rank = 60;            // cap of the automatic rank
   double energy = 0.999;        // share of mode-1 energy for the automatic rank
   double smoothness = 0.0;      // alpha (Eq. 34); 0 = plain CP (Eq. 33)
-  int difference_order = 1;     // 1 = first differences (TV^2), 2 = second differences
+  double ridge = 1e-9;          // Tikhonov weight on the temporal rows, relative to the mean
+                                // eigenvalue of the basis Gram (shrinks ill-determined frames)
   int max_iterations = 500;
   double tolerance = 1e-6;      // on the relative change of the completed window
   uint64_t seed = 1;            // factor initialisation
@@ -81,7 +88,7 @@ class CpCompletionSolver final : public WindowSolver {
 };
 
 // Registry factories. Parameters: rank, max_rank, energy, max_iterations,
-// tolerance, seed, and for smooth_cp also alpha (default 1.0) and order (1|2).
+// tolerance, seed, and for smooth_cp also alpha (default 1.0).
 Result<std::unique_ptr<WindowSolver>> MakeCpSolver(const SolverParams& params);
 Result<std::unique_ptr<WindowSolver>> MakeSmoothCpSolver(const SolverParams& params);
 

@@ -1,7 +1,10 @@
 #include "streaming/solvers/marker_tensor.h"
 
 #include <algorithm>
+#include <map>
 #include <random>
+
+#include <Eigen/Cholesky>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
@@ -22,6 +25,92 @@ FilledWindow FillForStart(const WindowProblem& problem) {
 
 void ImputeMissing(const Eigen::MatrixXd& model, const Eigen::MatrixXd& observed, Eigen::MatrixXd* x) {
   *x = (observed.array() > 0.5).select(*x, model);
+}
+
+std::vector<MissingPattern> GroupFramesByMissing(const Mask& observed) {
+  std::map<std::vector<int>, std::vector<int>> groups;
+  std::vector<int> missing;
+  for (Eigen::Index f = 0; f < observed.rows(); ++f) {
+    missing.clear();
+    for (Eigen::Index m = 0; m < observed.cols(); ++m) {
+      if (!observed(f, m)) missing.push_back(static_cast<int>(m));
+    }
+    if (!missing.empty()) groups[missing].push_back(static_cast<int>(f));
+  }
+  std::vector<MissingPattern> out;
+  out.reserve(groups.size());
+  for (auto& [key, frames] : groups) out.push_back({key, std::move(frames)});
+  return out;
+}
+
+Eigen::MatrixXd PatternGram(const Eigen::MatrixXd& full_gram, const Eigen::MatrixXd& basis,
+                            const std::vector<int>& missing_markers) {
+  Eigen::MatrixXd g = full_gram;
+  for (int m : missing_markers) {
+    const auto cols = basis.middleCols(3 * m, 3);
+    g.noalias() -= cols * cols.transpose();
+  }
+  return g;
+}
+
+std::vector<std::vector<int>> MissingFramesPerMarker(const Mask& observed) {
+  std::vector<std::vector<int>> out(observed.cols());
+  for (Eigen::Index m = 0; m < observed.cols(); ++m) {
+    for (Eigen::Index f = 0; f < observed.rows(); ++f) {
+      if (!observed(f, m)) out[m].push_back(static_cast<int>(f));
+    }
+  }
+  return out;
+}
+
+Eigen::MatrixXd MaskedRowLeastSquares(const Eigen::MatrixXd& y, const Mask& observed,
+                                      const std::vector<MissingPattern>& patterns,
+                                      const Eigen::MatrixXd& basis, double ridge_relative,
+                                      const Eigen::MatrixXd* prior, double rho) {
+  const Eigen::Index r = basis.rows();
+  const Eigen::MatrixXd weights = CoordinateWeights(observed);
+  const Eigen::MatrixXd full = basis * basis.transpose();
+  const double s = std::max(full.trace() / static_cast<double>(std::max<Eigen::Index>(r, 1)), 1e-300);
+  const bool prox = rho > 0 && prior != nullptr;
+  Eigen::MatrixXd rhs = y.cwiseProduct(weights) * basis.transpose();  // F x R
+  if (prox) rhs += (rho * s) * *prior;
+  const double diag = (ridge_relative + (prox ? rho : 0.0)) * s;
+  Eigen::MatrixXd g = full;
+  g.diagonal().array() += diag;
+  // Complete frames: one factorisation for all of them.
+  Eigen::MatrixXd out = g.ldlt().solve(rhs.transpose()).transpose();
+  for (const MissingPattern& p : patterns) {
+    Eigen::MatrixXd gp = PatternGram(full, basis, p.missing_markers);
+    gp.diagonal().array() += diag;
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(gp);
+    Eigen::MatrixXd b(r, p.frames.size());
+    for (size_t i = 0; i < p.frames.size(); ++i) b.col(i) = rhs.row(p.frames[i]).transpose();
+    const Eigen::MatrixXd sol = ldlt.solve(b);
+    for (size_t i = 0; i < p.frames.size(); ++i) out.row(p.frames[i]) = sol.col(i).transpose();
+  }
+  return out;
+}
+
+void KeepNeverObserved(const Eigen::MatrixXd& start, const Mask& observed, Eigen::MatrixXd* x) {
+  for (Eigen::Index m = 0; m < observed.cols(); ++m) {
+    if (!observed.col(m).any()) x->middleCols(3 * m, 3) = start.middleCols(3 * m, 3);
+  }
+}
+
+Eigen::RowVectorXd MaskedColumnMean(const Eigen::MatrixXd& d, const Eigen::MatrixXd& observed) {
+  const Eigen::RowVectorXd count = observed.colwise().sum();
+  const Eigen::RowVectorXd sum = d.cwiseProduct(observed).colwise().sum();
+  return (count.array() > 0).select(sum.array() / count.array().max(1.0), 0.0);
+}
+
+Eigen::VectorXd SolveProx(const Eigen::MatrixXd& g, const Eigen::VectorXd& rhs, const Eigen::VectorXd& prior,
+                          double s, double ridge, double rho) {
+  s = std::max(s, 1e-300);
+  Eigen::MatrixXd a = g;
+  a.diagonal().array() += (ridge + rho) * s;
+  Eigen::VectorXd b = rhs;
+  if (rho > 0) b += rho * s * prior;
+  return a.ldlt().solve(b);
 }
 
 Eigen::MatrixXd SeededUniform(Eigen::Index rows, Eigen::Index cols, uint64_t seed) {

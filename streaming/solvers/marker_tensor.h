@@ -14,6 +14,7 @@
 #define MEND_STREAMING_SOLVERS_MARKER_TENSOR_H_
 
 #include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -33,6 +34,51 @@ FilledWindow FillForStart(const WindowProblem& problem);
 
 // Replaces the missing entries of *x by those of `model` (mask 1 = observed).
 void ImputeMissing(const Eigen::MatrixXd& model, const Eigen::MatrixXd& observed, Eigen::MatrixXd* x);
+
+// Frames grouped by which markers they miss (only frames missing at least
+// one marker), so per-frame least-squares systems can share a factorisation.
+struct MissingPattern {
+  std::vector<int> missing_markers;
+  std::vector<int> frames;
+};
+std::vector<MissingPattern> GroupFramesByMissing(const Mask& observed);
+
+// For each marker, the frames where it is missing (ascending).
+std::vector<std::vector<int>> MissingFramesPerMarker(const Mask& observed);
+
+// Row-wise masked least squares: for every frame f,
+//   a_f = argmin_a sum over observed coordinates j of (y(f, j) - a . basis(:, j))^2
+//                  + ridge s |a|^2 + rho s |a - prior_f|^2,
+// with basis R x 3M, s = trace(basis basis^T) / R and ridge = ridge_relative
+// (prior may be null when rho = 0: the Prox-BCD term of survey Alg. 5).
+// Complete frames share one factorisation, frames with the same missing
+// markers another. Returns F x R. Cost O(F 3M R + patterns * R^3).
+Eigen::MatrixXd MaskedRowLeastSquares(const Eigen::MatrixXd& y, const Mask& observed,
+                                      const std::vector<MissingPattern>& patterns,
+                                      const Eigen::MatrixXd& basis, double ridge_relative,
+                                      const Eigen::MatrixXd* prior = nullptr, double rho = 0.0);
+
+// Markers never observed in the window keep their starting values (the
+// centroid placement of InterpolateGaps): a low-rank model has nothing to say
+// about them. Copies those columns of `start` into *x.
+void KeepNeverObserved(const Eigen::MatrixXd& start, const Mask& observed, Eigen::MatrixXd* x);
+
+// The Gram matrix basis_obs basis_obs^T of the observed columns of one
+// pattern, from the full Gram (subtracting the missing markers' columns).
+Eigen::MatrixXd PatternGram(const Eigen::MatrixXd& full_gram, const Eigen::MatrixXd& basis,
+                            const std::vector<int>& missing_markers);
+
+// Column means of `d` over the observed entries (mask 1), 0 for a column
+// never observed: the exact least-squares offset of a masked fit.
+Eigen::RowVectorXd MaskedColumnMean(const Eigen::MatrixXd& d, const Eigen::MatrixXd& observed);
+
+// Solves (g + (ridge + rho) s I) a = rhs + rho s prior: one least-squares
+// block with a Tikhonov ridge and the Prox-BCD term of survey Alg. 5 (prior =
+// the block's previous value). `s` is the block's scale, the mean eigenvalue
+// of its Gram over ALL frames, so that a row seen in few frames is shrunk
+// toward zero rather than fitted to them alone.
+Eigen::VectorXd SolveProx(const Eigen::MatrixXd& g, const Eigen::VectorXd& rhs, const Eigen::VectorXd& prior,
+                          double s, double ridge, double rho);
 
 // Deterministic uniform numbers in [-1, 1) (std::mt19937_64, whose output the
 // standard fixes; no implementation-defined distribution), for initialisation.

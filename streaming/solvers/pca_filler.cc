@@ -90,8 +90,10 @@ Eigen::MatrixXd Reconstruct(const Eigen::MatrixXd& y, const std::vector<int>& ma
   if (k > 0) {
     const auto vk = full.vectors.leftCols(k);
     const auto v0k = zero.vectors.leftCols(k);
-    const Eigen::MatrixXd transform = v0k.transpose() * vk;            // k x k
-    const Eigen::MatrixXd scores = (x0 * v0k) * transform;             // t x k, in the V basis
+    // The original's transformation T = V_k^T V0_k (see the header: the
+    // literal score map V0_k^T V_k measured worse on the shared recordings).
+    const Eigen::MatrixXd transform = vk.transpose() * v0k;            // k x k
+    const Eigen::MatrixXd scores = (x0 * v0k) * transform;             // t x k
     Eigen::MatrixXd rec = scores * vk.transpose();                     // t x d
     rec = rec.array().rowwise() / scale.array();
     out += rec;

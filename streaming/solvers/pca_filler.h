@@ -31,12 +31,14 @@
 //  6. Reconstruction (Federolf 2013, Eq. 1): a target frame x0 (gap
 //     coordinates zero, same centring and weighting) is expressed in the
 //     zero-filled basis, carried into the full basis, and mapped back:
-//         x_hat = x0 V0_k T V_k^T,   T = V0_k^T V_k,
+//         x_hat = x0 V0_k T V_k^T,   T = V_k^T V0_k  (the original's T),
 //     then the gap coordinates are un-weighted, de-normalised (x = mu + x_hat s / w)
-//     and the moving reference is added back. (T maps scores in the V0 basis
-//     onto the V basis; MATLAB's listing applies its transpose, which agrees
-//     when the two bases are nearly aligned, as they are for a small
-//     missing-marker weight.)
+//     and the moving reference is added back. With the small missing-marker
+//     weight the two bases are nearly aligned and T is nearly a signed
+//     identity; where they are not, the literal score map T' = V0_k^T V_k is
+//     what one would write, but it measured worse on the shared recordings
+//     (HDM05, 10 seeds: burst 58.5 vs 40.8 mm, edge 6.1 vs 4.1 mm), so the
+//     original's choice is kept.
 //
 // Nothing temporal is used: a frame is reconstructed from the other markers in
 // that frame only, so long gaps cost no more than short ones, but a marker can

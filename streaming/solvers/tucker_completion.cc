@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 
 #include "streaming/solvers/marker_tensor.h"
 
@@ -24,13 +26,6 @@ Eigen::MatrixXd LeftSingularVectors(const Eigen::MatrixXd& w, Eigen::Index rank)
   return PolarFactor(u);
 }
 
-// The Procrustes block update polar(target + rho s A), s = ||target|| / sqrt(R).
-Eigen::MatrixXd ProxPolar(const Eigen::MatrixXd& target, const Eigen::MatrixXd& current, double rho) {
-  if (rho <= 0) return PolarFactor(target);
-  const double s = target.norm() / std::sqrt(static_cast<double>(std::max<Eigen::Index>(target.cols(), 1)));
-  return PolarFactor(target + rho * s * current);
-}
-
 // Singular value thresholding of y (rows >> cols) through its column Gram.
 Eigen::MatrixXd Svt(const Eigen::MatrixXd& y, double tau, double* nuclear) {
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(y.transpose() * y);
@@ -46,6 +41,42 @@ Eigen::MatrixXd Svt(const Eigen::MatrixXd& y, double tau, double* nuclear) {
   return (y * v) * shrink.asDiagonal() * v.transpose();
 }
 
+// The column Gram (3M x 3M) of the centred window, from the complete frames
+// when at least max(30, F / 10) exist (rescaled to F frames), else from all
+// frames of the interpolated start.
+Eigen::MatrixXd SpatialGram(const Eigen::MatrixXd& x, const Mask& observed) {
+  std::vector<int> complete;
+  for (Eigen::Index f = 0; f < observed.rows(); ++f) {
+    if (observed.row(f).all()) complete.push_back(static_cast<int>(f));
+  }
+  const Eigen::Index frames = x.rows();
+  if (static_cast<Eigen::Index>(complete.size()) >= std::max<Eigen::Index>(30, frames / 10)) {
+    Eigen::MatrixXd c(complete.size(), x.cols());
+    for (size_t i = 0; i < complete.size(); ++i) c.row(i) = x.row(complete[i]);
+    c.rowwise() -= c.colwise().mean();
+    return (c.transpose() * c) * (static_cast<double>(frames) / static_cast<double>(complete.size()));
+  }
+  const Eigen::MatrixXd y = x.rowwise() - x.colwise().mean();
+  return y.transpose() * y;
+}
+
+// Re-orthonormalises factor n (A = Q R, thin) and moves R into the core
+// (R1 x R2R3, column j R3 + k): the model G x_n A is unchanged.
+void GaugeToCore(Eigen::MatrixXd* factor, int mode, Eigen::Index r2, Eigen::Index r3, Eigen::MatrixXd* core) {
+  const Eigen::Index rows = factor->rows(), cols = factor->cols();
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(*factor);
+  const Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(rows, cols);
+  const Eigen::MatrixXd r = q.transpose() * *factor;  // cols x cols
+  *factor = q;
+  if (mode == 1) {
+    *core = r * *core;
+  } else if (mode == 2) {
+    *core = ModeProduct2(*core, r3, r);
+  } else {
+    *core = ModeProduct3(*core, r2, r);
+  }
+}
+
 }  // namespace
 
 Status TuckerOptions::Validate() const {
@@ -56,6 +87,7 @@ Status TuckerOptions::Validate() const {
   if (max_time_rank < 1) return Status::InvalidArgument("tucker: max_time_rank must be >= 1");
   if (!(proximal >= 0) || !std::isfinite(proximal)) return Status::InvalidArgument("tucker: rho (proximal) must be >= 0");
   if (!(nuclear_weight >= 0 && nuclear_weight < 1)) return Status::InvalidArgument("tucker: lambda (nuclear_weight) must be in [0, 1)");
+  if (!(ridge >= 0) || !std::isfinite(ridge)) return Status::InvalidArgument("tucker: ridge must be >= 0");
   if (max_iterations < 1) return Status::InvalidArgument("tucker: max_iterations must be >= 1");
   if (!(tolerance > 0) || !std::isfinite(tolerance)) return Status::InvalidArgument("tucker: tolerance must be > 0");
   return Status::Ok();
@@ -69,10 +101,12 @@ Status TuckerCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSol
   Eigen::MatrixXd& x = w.x_mm;
   const double rho = options_.proximal;
 
-  // Ranks and HOSVD start from the centred start.
+  // Ranks and HOSVD start from the centred start, its spatial part from the
+  // complete frames when there are enough of them (interpolated gaps would
+  // otherwise seed the factors with straight-line artefacts).
   Eigen::RowVectorXd mean = x.colwise().mean();
   Eigen::MatrixXd y = x.rowwise() - mean;
-  const Eigen::MatrixXd gram = y.transpose() * y;
+  const Eigen::MatrixXd gram = SpatialGram(x, problem.observed);
   Eigen::VectorXd ev1, ev2;
   LeadingEigenvectors(gram, 0, &ev1);
   const Eigen::MatrixXd marker_gram = MarkerGram(gram);
@@ -97,49 +131,92 @@ Status TuckerCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSol
   double tau = 0;
   if (tnn) {
     Eigen::VectorXd top = ev1.head(1).cwiseSqrt();
-    tau = options_.nuclear_weight * (ev1.size() ? top(0) : 0.0) / (1.0 + rho);
+    tau = options_.nuclear_weight * (ev1.size() ? top(0) : 0.0);
   }
 
+  const std::vector<MissingPattern> patterns = GroupFramesByMissing(problem.observed);
+  const std::vector<std::vector<int>> missing = MissingFramesPerMarker(problem.observed);
+  const Eigen::MatrixXd& obs = w.observed;
+  const Eigen::MatrixXd start = x;
   Eigen::MatrixXd model = Eigen::MatrixXd::Zero(frames, 3 * markers);
   Eigen::MatrixXd previous;
   double change = 0, nuclear = 0;
   int it = 0;
   bool converged = false;
   for (it = 1; it <= options_.max_iterations; ++it) {
-    mean = (x - model).colwise().mean();
-    y = x.rowwise() - mean;
-    // A1 block.
-    wide = ModeProduct2(ModeProduct3(y, markers, a3.transpose()), r3, a2.transpose());
-    a1 = ProxPolar(wide * core.transpose(), a1, rho);
-    // A2 block: sum over k of V_k^T G_k with V = (A1^T Y) x_3 A3^T.
-    const Eigen::MatrixXd u = a1.transpose() * y;                         // R1 x 3M
-    const Eigen::MatrixXd v = ModeProduct3(u, markers, a3.transpose());   // R1 x M R3
-    Eigen::MatrixXd t2 = Eigen::MatrixXd::Zero(markers, r2);
-    for (Eigen::Index k = 0; k < r3; ++k) {
-      Strided vk(v.data() + k * r1, r1, markers, Eigen::OuterStride<>(r1 * r3));
-      Strided gk(core.data() + k * r1, r1, r2, Eigen::OuterStride<>(r1 * r3));
-      t2.noalias() += vk.transpose() * gk;
-    }
-    a2 = ProxPolar(t2, a2, rho);
-    // A3 block: sum over j of V'_j^T G_j with V' = (A1^T Y) x_2 A2^T.
-    const Eigen::MatrixXd vp = ModeProduct2(u, 3, a2.transpose());        // R1 x R2 3
-    Eigen::MatrixXd t3 = Eigen::MatrixXd::Zero(3, r3);
-    for (Eigen::Index j = 0; j < r2; ++j) {
-      t3.noalias() += vp.middleCols(3 * j, 3).transpose() * core.middleCols(j * r3, r3);
-    }
-    a3 = ProxPolar(t3, a3, rho);
-    // G block.
-    const Eigen::MatrixXd fresh = ModeProduct3(vp, r2, a3.transpose());   // R1 x R2R3
-    core = rho > 0 ? Eigen::MatrixXd((fresh + rho * core) / (1.0 + rho)) : fresh;
-    // X block.
-    model = ModeProduct3(ModeProduct2(a1 * core, r3, a2), markers, a3);
     previous = x;
-    Eigen::MatrixXd target = model.rowwise() + mean;
-    if (rho > 0) target = (target + rho * x) / (1.0 + rho);
-    ImputeMissing(target, w.observed, &x);
+    mean = MaskedColumnMean(x - model, obs);
+    y = x.rowwise() - mean;
+    const Eigen::MatrixXd ym = y.cwiseProduct(obs);  // observed entries only
+    // A1 block (with the missing entries): each frame's temporal row by least
+    // squares on its observed entries, basis H = G x_2 A2 x_3 A3 (R1 x 3M).
+    {
+      const Eigen::MatrixXd basis = ModeProduct3(ModeProduct2(core, r3, a2), markers, a3);
+      const Eigen::MatrixXd coeff = MaskedRowLeastSquares(y, problem.observed, patterns, basis, options_.ridge, &a1, rho);
+      a1 = coeff;
+      GaugeToCore(&a1, 1, r2, r3, &core);
+    }
+    // A2 block: row m by least squares on marker m's observed frames, with
+    // Z = G x_1 A1 x_3 A3 (F x R2 x 3, column 3j + c).
+    {
+      const Eigen::MatrixXd z = ModeProduct3(a1 * core, r2, a3);
+      Eigen::MatrixXd full = Eigen::MatrixXd::Zero(r2, r2);
+      for (int c = 0; c < 3; ++c) {
+        Strided zc(z.data() + c * frames, frames, r2, Eigen::OuterStride<>(frames * 3));
+        full.noalias() += zc.transpose() * zc;
+      }
+      const double scale = full.trace() / static_cast<double>(r2);
+      Eigen::MatrixXd next(markers, r2);
+      for (Eigen::Index m = 0; m < markers; ++m) {
+        Eigen::MatrixXd g = full;
+        Eigen::VectorXd rhs = Eigen::VectorXd::Zero(r2);
+        for (int c = 0; c < 3; ++c) {
+          Strided zc(z.data() + c * frames, frames, r2, Eigen::OuterStride<>(frames * 3));
+          for (int f : missing[m]) g.noalias() -= zc.row(f).transpose() * zc.row(f);
+          rhs.noalias() += zc.transpose() * ym.col(3 * m + c);
+        }
+        next.row(m) = SolveProx(g, rhs, a2.row(m).transpose(), scale, options_.ridge, rho).transpose();
+      }
+      a2 = next;
+      GaugeToCore(&a2, 2, r2, r3, &core);
+    }
+    // A3 block: the coordinate factor by least squares on all observed
+    // entries, with W = G x_1 A1 x_2 A2 (F x M x R3, column m R3 + k).
+    {
+      const Eigen::MatrixXd wm = ModeProduct2(a1 * core, r3, a2);
+      Eigen::MatrixXd g = Eigen::MatrixXd::Zero(r3, r3);
+      Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(3, r3);
+      for (Eigen::Index m = 0; m < markers; ++m) {
+        const auto block = wm.middleCols(m * r3, r3);
+        g.noalias() += block.transpose() * block;
+        for (int f : missing[m]) g.noalias() -= block.row(f).transpose() * block.row(f);
+        rhs.noalias() += ym.middleCols(3 * m, 3).transpose() * block;
+      }
+      Eigen::MatrixXd next(3, r3);
+      const double scale = g.trace() / static_cast<double>(r3);
+      for (int c = 0; c < 3; ++c) {
+        next.row(c) = SolveProx(g, rhs.row(c).transpose(), a3.row(c).transpose(), scale, options_.ridge, rho).transpose();
+      }
+      a3 = next;
+      GaugeToCore(&a3, 3, r2, r3, &core);
+    }
+    // G block on the completed X (missing entries at the model's values: the
+    // majorisation step of the masked fit), then the X block.
+    model = ModeProduct3(ModeProduct2(a1 * core, r3, a2), markers, a3);
+    ImputeMissing(model.rowwise() + mean, obs, &x);
+    y = x.rowwise() - mean;
+    {
+      const Eigen::MatrixXd fresh =
+          ModeProduct3(ModeProduct2(a1.transpose() * y, 3, a2.transpose()), r2, a3.transpose());  // R1 x R2R3
+      core = rho > 0 ? Eigen::MatrixXd((fresh + rho * core) / (1.0 + rho)) : fresh;
+    }
+    model = ModeProduct3(ModeProduct2(a1 * core, r3, a2), markers, a3);
+    ImputeMissing(model.rowwise() + mean, obs, &x);
     if (tnn) {
+      // Eq. 37: one singular value thresholding of the centred mode-1
+      // unfolding, observed entries restored.
       Eigen::MatrixXd shrunk = Svt(x.rowwise() - mean, tau, &nuclear);
-      ImputeMissing(shrunk.rowwise() + mean, w.observed, &x);
+      ImputeMissing(shrunk.rowwise() + mean, obs, &x);
     }
     if (!x.allFinite() || !core.allFinite()) {
       return Status::Internal(name_ + ": non-finite iterate at sweep " + std::to_string(it));
@@ -150,12 +227,13 @@ Status TuckerCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSol
       break;
     }
   }
+  KeepNeverObserved(start, problem.observed, &x);
   const Eigen::MatrixXd residual = (x.rowwise() - mean - model).cwiseProduct(w.observed);
   out->completed_mm = std::move(x);
   out->summary.termination = converged ? Termination::kConverged : Termination::kMaxIterations;
   out->summary.iterations = std::min(it, options_.max_iterations);
   out->summary.final_residual = change;
-  out->summary.objective = 0.5 * residual.squaredNorm() + tau * (1.0 + rho) * nuclear;
+  out->summary.objective = 0.5 * residual.squaredNorm() + tau * nuclear;
   out->summary.rank = static_cast<int>(r1);
   out->summary.notes = "Tucker ranks (" + std::to_string(r1) + ", " + std::to_string(r2) + ", " + std::to_string(r3) + ")";
   return Status::Ok();
@@ -173,6 +251,7 @@ Result<std::unique_ptr<WindowSolver>> MakeTucker(const std::string& name, const 
   reader.Read("energy", &options.energy);
   reader.Read("max_time_rank", &options.max_time_rank);
   reader.Read("rho", &options.proximal);
+  reader.Read("ridge", &options.ridge);
   reader.Read("max_iterations", &options.max_iterations);
   reader.Read("tolerance", &options.tolerance);
   if (tnn) reader.Read("lambda", &options.nuclear_weight);

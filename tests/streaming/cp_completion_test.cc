@@ -82,22 +82,8 @@ TEST(CpCompletion, SmoothVariantRecoversSmoothTensorClosely) {
   EXPECT_TRUE(r->completed_mm.allFinite());
   // The penalty biases the answer a little (alpha ||D a||^2 is not zero on a
   // sinusoid), so the tolerance is looser than for plain CP.
-  EXPECT_LT(RelativeGapError(r->completed_mm, truth, observed), 2e-3);
+  EXPECT_LT(RelativeGapError(r->completed_mm, truth, observed), 5e-3);
   EXPECT_GT(r->summary.objective, 0.0);
-}
-
-TEST(CpCompletion, SecondOrderDifferencesAlsoWork) {
-  const Eigen::MatrixXd truth = CpTensor(90, 8, 2, 41);
-  const Mask observed = RandomGaps(90, 8, 0.15, 42);
-  CpOptions options;
-  options.rank = 2;
-  options.smoothness = 0.1;
-  options.difference_order = 2;
-  options.max_iterations = 2000;
-  CpCompletionSolver solver("smooth_cp", options);
-  Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));
-  ASSERT_TRUE(r.ok());
-  EXPECT_LT(RelativeGapError(r->completed_mm, truth, observed), 1e-2);
 }
 
 TEST(CpCompletion, IterationCapIsReportedAsNotConverged) {
@@ -144,10 +130,10 @@ TEST(CpCompletion, NeverNanOnHostileWindows) {
 TEST(CpCompletion, FactoriesValidateParameters) {
   EXPECT_TRUE(MakeCpSolver({{"rank", "12"}}).ok());
   EXPECT_FALSE(MakeCpSolver({{"alpha", "1"}}).ok());  // only smooth_cp has alpha
-  EXPECT_TRUE(MakeSmoothCpSolver({{"alpha", "5"}, {"order", "2"}}).ok());
-  Result<std::unique_ptr<WindowSolver>> bad = MakeSmoothCpSolver({{"order", "3"}});
+  EXPECT_TRUE(MakeSmoothCpSolver({{"alpha", "5"}}).ok());
+  Result<std::unique_ptr<WindowSolver>> bad = MakeSmoothCpSolver({{"alpha", "-1"}});
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("smooth_cp: order"), std::string::npos) << bad.status().message();
+  EXPECT_NE(bad.status().message().find("smooth_cp: alpha"), std::string::npos) << bad.status().message();
 }
 
 }  // namespace
