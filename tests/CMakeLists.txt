@@ -12,10 +12,18 @@ function(mend_module_tests module)
     MEND_SOURCE_DIR="${MEND_SOURCE_ROOT}"
     MEND_BINARY_DIR="${CMAKE_BINARY_DIR}")
   include(GoogleTest)
+  # Tests whose name contains "Slow" also get the label "slow" (skipped under
+  # sanitizers), as in tests/integration.
   gtest_discover_tests(${module}_tests
+    TEST_FILTER "-*Slow*"
     WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
     DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS ${module})
+  gtest_discover_tests(${module}_tests
+    TEST_FILTER "*Slow*"
+    WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${module};slow" TIMEOUT 900)
 endfunction()
 
 mend_module_tests(streaming mend::streaming)

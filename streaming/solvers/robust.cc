@@ -15,6 +15,7 @@ Status RobustOptions::Validate() const {
   if (!(detection_lambda_ratio > 0) || detection_lambda_ratio >= 1) {
     return Status::InvalidArgument("detection_lambda_ratio must be in (0, 1)");
   }
+  if (!(detection_smoothness >= 0)) return Status::InvalidArgument("detection_smoothness must be >= 0");
   return admm.Validate();
 }
 
@@ -24,6 +25,7 @@ Status RobustSolver::SolveImpl(const WindowProblem& problem, WindowSolution* out
   // part cannot bend to fit a spike or a swap.
   SmoothLowRankOptions detect = options_.admm;
   detect.lambda_min_ratio = std::max(options_.detection_lambda_ratio, detect.lambda_min_ratio);
+  detect.smoothness = options_.detection_smoothness;
   SmoothLowRankResult d = SolveSmoothLowRank(problem.positions_mm, observed, InitialFill(problem), detect);
   Mask outliers = d.outliers.size() ? d.outliers : Mask::Constant(problem.frame_count(), problem.marker_count(), false);
   const long outlier_count = static_cast<long>(outliers.count());
@@ -54,8 +56,10 @@ Result<std::unique_ptr<WindowSolver>> MakeRobustSolver(const SolverParams& param
   RobustOptions o;
   ParamReader reader("robust", params);
   reader.Read("outlier_threshold_mm", &o.admm.outlier_threshold_mm);
+  reader.Read("outlier_mad_factor", &o.admm.outlier_mad_factor);
   reader.Read("override_observed", &o.override_observed);
   reader.Read("detection_lambda_ratio", &o.detection_lambda_ratio);
+  reader.Read("detection_smoothness", &o.detection_smoothness);
   reader.Read("smoothness", &o.admm.smoothness);
   reader.Read("rho", &o.admm.rho);
   reader.Read("path_steps", &o.admm.path_steps);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "streaming/solvers/soft_impute.h"
 #include "streaming/solvers/spectral.h"
@@ -12,6 +13,7 @@ Status SmoothLowRankOptions::Validate() const {
   if (!(smoothness >= 0) || !std::isfinite(smoothness)) return Status::InvalidArgument("smoothness must be >= 0");
   if (!(outlier_threshold_mm > 0)) return Status::InvalidArgument("outlier_threshold_mm must be > 0");
   if (!(rho > 0) || !std::isfinite(rho)) return Status::InvalidArgument("rho must be > 0");
+  if (!(outlier_mad_factor >= 0)) return Status::InvalidArgument("outlier_mad_factor must be >= 0");
   if (path_steps < 1) return Status::InvalidArgument("path_steps must be >= 1");
   if (!(lambda_min_ratio > 0) || lambda_min_ratio >= 1) {
     return Status::InvalidArgument("lambda_min_ratio must be in (0, 1)");
@@ -125,13 +127,29 @@ SmoothLowRankResult SolveSmoothLowRank(const Eigen::MatrixXd& x, const Mask& obs
       // E-step: group shrinkage of the observed residual.
       if (use_e) {
         const Eigen::MatrixXd resid = m - w.cwiseProduct(l);
+        std::vector<double> norms;
         for (Eigen::Index k = 0; k < markers; ++k) {
+          double threshold = o.outlier_threshold_mm;
+          if (o.outlier_mad_factor > 0) {
+            // Robust scale of this marker's residuals: the median residual
+            // norm (1.4826 makes it a standard deviation for Gaussian noise).
+            norms.clear();
+            for (Eigen::Index f = 0; f < frames; ++f) {
+              if (observed(f, k)) norms.push_back(resid.block(f, 3 * k, 1, 3).norm());
+            }
+            if (!norms.empty()) {
+              std::nth_element(norms.begin(), norms.begin() + norms.size() / 2, norms.end());
+              threshold = std::max(threshold, o.outlier_mad_factor * 1.4826 * norms[norms.size() / 2]);
+            }
+          }
           for (Eigen::Index f = 0; f < frames; ++f) {
             if (!observed(f, k)) continue;
             const Eigen::RowVector3d v = resid.block(f, 3 * k, 1, 3);
             const double n = v.norm();
-            e.block(f, 3 * k, 1, 3) = n > o.outlier_threshold_mm ? Eigen::RowVector3d(v * (1.0 - o.outlier_threshold_mm / n))
-                                                                 : Eigen::RowVector3d::Zero();
+            // Hard threshold: an outlier is taken out whole, so its last
+            // tau_E mm do not bend the model into the neighbouring frames
+            // (the soft threshold of the l1 prox leaves exactly that).
+            e.block(f, 3 * k, 1, 3) = n > threshold ? v : Eigen::RowVector3d::Zero();
           }
         }
       }

@@ -2,13 +2,15 @@
 // Eq. 23 with the second-order difference prior of Eq. 13,
 //
 //   min_{L, E}  lambda ||L||_* + 1/2 ||P_Omega(M - L - E)||_F^2
-//               + beta/2 ||D L||_F^2 + tau_E sum_{f,m in Omega} ||E_{f,m}||_2
+//               + beta/2 ||D L||_F^2 + tau_E^2/2 #{(f,m) in Omega : E_{f,m} != 0}
 //
 // in the frame-major layout (rows are frames, so the survey's X D^T is D X
 // here); D is the F x F second difference with repeated borders (Eq. 13 with
 // h = 1: rows [-1 1], [1 -2 1], ..., [1 -1]); E_{f,m} is the 3-vector of
 // marker m at frame f, so the l1 term of Eq. 23 is taken per marker-frame
-// (a spike or a swapped label corrupts all three coordinates at once). With
+// (a spike or a swapped label corrupts all three coordinates at once); the
+// survey's l1 term is used in its l0 form (hard threshold, see the E-step),
+// which takes an outlier out whole instead of shrinking it. With
 // tau_E = infinity (E off) this is "Eq. 23 without E"; the equality
 // constraint M = X + E of Eq. 23 is relaxed to the quadratic data term, the
 // usual penalized form, which also absorbs measurement noise.
@@ -22,7 +24,11 @@
 //         system, factored once (banded Cholesky, O(F)) and reused
 //   mu <- column mean of (L - Z + U)
 //   Z  <- D_{lambda/rho}(L - 1 mu^T + U)                           Eq. 40
-//   E  <- shrink_{tau_E}(P_Omega(M - L))  (per marker-frame 3-vector)
+//   E  <- hard_{tau_E}(P_Omega(M - L))  (per marker-frame 3-vector, kept
+//         whole when its norm exceeds tau_E, else 0: the l0 form of the
+//         l1 term, whose soft shrinkage would leave tau_E of every spike to
+//         bend the model; tau_E optionally scaled per marker by its median
+//         residual)
 //   U  <- U + L - 1 mu^T - Z
 // along a short decreasing lambda path (warm-started), lambda_K =
 // lambda_min_ratio * sigma_1(centred interpolated window).
@@ -46,6 +52,10 @@ struct SmoothLowRankOptions {
   // tau_E in mm: residuals of an observed marker larger than this are
   // treated as sparse error. Infinity = no E (pure smooth low rank).
   double outlier_threshold_mm = std::numeric_limits<double>::infinity();
+  // > 0: the threshold of marker m is max(tau_E, factor * 1.4826 * median_f
+  // ||residual_{f,m}||), re-estimated every iteration, so a marker the model
+  // fits loosely (a fast hand) needs a larger jump to count as an outlier.
+  double outlier_mad_factor = 0.0;
   double rho = 1.0;                // ADMM penalty (> 0)
   int path_steps = 5;              // lambdas on the path (>= 1)
   double lambda_min_ratio = 2e-3;  // last lambda / sigma_1 (in (0, 1))
