@@ -4,6 +4,7 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <future>
 #include <latch>
@@ -416,15 +417,17 @@ std::shared_ptr<Daemon::StreamEntry> Daemon::FindStream(const std::string& id) {
 std::shared_ptr<Daemon::StreamEntry> Daemon::CreateStream(const std::string& id) {
   std::lock_guard lock(streams_mu_);
   if (static_cast<int>(streams_.size()) >= config_.max_streams) {
-    // Make room by forgetting an ended stream with nothing queued.
-    for (auto it = streams_.begin(); it != streams_.end(); ++it) {
-      if (it->second->queued.load() == 0 &&
-          it->second->metrics->Snapshot().state == StreamState::kEnded) {
-        spdlog::info("stream '{}': forgotten to make room for '{}' (max-streams {})", it->first, id,
-                     config_.max_streams);
-        streams_.erase(it);
-        break;
-      }
+    // Make room by forgetting a stream that ended (or else went idle) and has
+    // nothing queued; its subscribers already got its StreamEnded.
+    for (StreamState evictable : {StreamState::kEnded, StreamState::kIdle}) {
+      auto it = std::find_if(streams_.begin(), streams_.end(), [&](const auto& e) {
+        return e.second->queued.load() == 0 && e.second->metrics->Snapshot().state == evictable;
+      });
+      if (it == streams_.end()) continue;
+      spdlog::info("stream '{}': forgotten to make room for '{}' (max-streams {})", it->first, id,
+                   config_.max_streams);
+      streams_.erase(it);
+      break;
     }
   }
   if (static_cast<int>(streams_.size()) >= config_.max_streams) {

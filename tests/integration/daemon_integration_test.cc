@@ -27,6 +27,18 @@ namespace {
 using namespace std::chrono_literals;
 using streaming::Motion;
 
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kUnderSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kUnderSanitizer = true;
+#else
+constexpr bool kUnderSanitizer = false;
+#endif
+#else
+constexpr bool kUnderSanitizer = false;
+#endif
+
 // Makes sure the collector's subscription reached mendd (PUB/SUB drops what
 // is published before): starts throwaway streams until one is seen.
 void Handshake(StreamCollector& collector, const std::string& ingest) {
@@ -383,6 +395,9 @@ TEST(MenddIntegration, SigtermDrainsHeldFramesAndExitsZero) {
 // late, so the daemon runs with --late-solves wait (the stream waits for an
 // overdue solve instead of adopting it later) and the comparison is exact.
 TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
+  if (kUnderSanitizer)
+    GTEST_SKIP() << "under ASan the stream waits seconds for every window solve (minutes in all); "
+                    "the equality is checked by the regular build";
   const std::string dir = TempDir("fill");
   auto truth = LoadForStreaming(BundledRecording());
   ASSERT_TRUE(truth.ok());

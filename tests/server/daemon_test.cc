@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
 #include <thread>
 
 #include "client/control_client.h"
@@ -214,6 +215,40 @@ TEST_F(DaemonTest, ResetOverControlFlushesTheStream) {
   ASSERT_TRUE(reset.ok()) << reset.status().ToString();
   EXPECT_EQ(reset->frames_flushed(), 10u);
   EXPECT_FALSE(control->Reset("unknown").ok());
+}
+
+TEST_F(DaemonTest, FullStreamTableForgetsEndedStreamsAndRejectsBeyond) {
+  config_.max_streams = 2;
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish());
+  ASSERT_TRUE(producer.ok() && sub.ok());
+  Handshake(*producer, *sub, Info("a", 2), 1);
+  ASSERT_TRUE(producer->SendEnd("a", 1, 0).ok());
+  ASSERT_TRUE(producer->SendDescription(Info("b", 2), 1).ok());
+  // Wait for a's end and b's start to be processed.
+  bool a_ended = false, b_started = false;
+  while (!(a_ended && b_started)) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value());
+    if (const auto* e = (*event)->ended()) a_ended |= e->stream_id == "a";
+    if (const auto* d = (*event)->description()) b_started |= d->info.stream_id == "b";
+  }
+  ASSERT_TRUE(producer->SendDescription(Info("c", 2), 1).ok());  // replaces ended "a"
+  ASSERT_TRUE(producer->SendDescription(Info("d", 2), 1).ok());  // b and c live: refused
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  std::map<std::string, uint64_t> global;
+  std::set<std::string> ids;
+  for (int i = 0; i < 100 && global["too_many_streams"] == 0; ++i) {
+    std::this_thread::sleep_for(20ms);
+    auto status = control->Status("");
+    ASSERT_TRUE(status.ok());
+    ids.clear();
+    for (const auto& st : status->streams()) ids.insert(st.stream_id());
+    for (const auto& r : status->rejects()) global[r.cause()] = r.count();
+  }
+  EXPECT_EQ(global["too_many_streams"], 1u);
+  EXPECT_EQ(ids, (std::set<std::string>{"b", "c"}));
 }
 
 }  // namespace
