@@ -122,6 +122,8 @@ const std::vector<Setting>& Settings() {
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
       IntSetting("solve-threads", "low-priority threads running window solves",
                  &DaemonConfig::solve_threads),
+      IntSetting("frame-threads-nice", "nice value of the per-frame threads (negative needs root)",
+                 &DaemonConfig::frame_threads_nice),
       StringSetting("log-level", "trace, debug, info, warn, error, off", &DaemonConfig::log_level),
       IntSetting("log-interval-ms", "a reject cause is logged at most once per interval",
                  &DaemonConfig::log_interval_ms),
@@ -199,6 +201,9 @@ Status DaemonConfig::Validate() const {
   if (solve_threads < 1 || solve_threads > 256)
     return Status::InvalidArgument("solve-threads: must be in [1, 256] (got " +
                                    std::to_string(solve_threads) + ")");
+  if (frame_threads_nice < -20 || frame_threads_nice > 19)
+    return Status::InvalidArgument("frame-threads-nice: must be in [-20, 19] (got " +
+                                   std::to_string(frame_threads_nice) + ")");
   static const char* kLevels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   bool level_ok = false;
   for (const char* l : kLevels) level_ok = level_ok || log_level == l;

@@ -67,7 +67,11 @@ struct DaemonConfig {
 
   // Threads.
   int worker_threads = 2;  // run the per-stream sessions (one strand per stream)
-  int solve_threads = 1;   // run background window solves at low priority
+  int solve_threads = 1;   // run background window solves at low priority (nice 10)
+  // Nice value of the per-frame threads (ingest, workers, publisher); 0 =
+  // unchanged. Negative values (higher priority than the rest of the machine)
+  // need CAP_SYS_NICE or root; if refused mendd warns and goes on.
+  int frame_threads_nice = 0;
 
   // Logging.
   std::string log_level = "info";  // trace, debug, info, warn, error, off

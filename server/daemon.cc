@@ -1,9 +1,5 @@
 #include "server/daemon.h"
 
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <csignal>
 #include <future>
@@ -17,6 +13,7 @@
 
 #include "proto/codec.h"
 #include "server/clock.h"
+#include "server/thread_priority.h"
 
 namespace mend::server {
 namespace {
@@ -154,15 +151,30 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
     return copy.SessionOptionsForRate(rate_hz);
   };
   // Background solves must never compete with the per-frame path: lower the
-  // priority of every solve thread (one blocking task per thread, so each
-  // thread takes exactly one).
-  const int n = std::max(1, config_.solve_threads);
-  auto latch = std::make_shared<std::latch>(n);
-  for (int i = 0; i < n; ++i) {
-    boost::asio::post(solvers_, [latch] {
-      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-      latch->arrive_and_wait();
-    });
+  // priority of every solve thread; raise the workers' if asked. One blocking
+  // task per thread, so each thread of a pool takes exactly one.
+  auto on_each_thread = [](boost::asio::thread_pool& pool, int threads, std::function<void()> fn) {
+    auto latch = std::make_shared<std::latch>(threads);
+    for (int i = 0; i < threads; ++i) {
+      boost::asio::post(pool, [latch, fn] {
+        fn();
+        latch->arrive_and_wait();
+      });
+    }
+  };
+  on_each_thread(solvers_, std::max(1, config_.solve_threads), [] { (void)SetCurrentThreadNice(10); });
+  if (config_.frame_threads_nice != 0) {
+    on_each_thread(workers_, std::max(1, config_.worker_threads), [this] { RaiseFrameThread("worker"); });
+  }
+}
+
+void Daemon::RaiseFrameThread(const char* which) {
+  if (config_.frame_threads_nice == 0) return;
+  if (Status s = SetCurrentThreadNice(config_.frame_threads_nice); !s.ok()) {
+    if (!priority_warned_.exchange(true))
+      spdlog::warn("{} thread: {} (frame-threads-nice needs CAP_SYS_NICE); going on at the default "
+                   "priority",
+                   which, s.message());
   }
 }
 
@@ -200,7 +212,8 @@ Status Daemon::Start() {
                    *e);
   }
 
-  publisher_ = std::make_unique<Publisher>(std::move(publish), config_.publish_queue_messages);
+  publisher_ = std::make_unique<Publisher>(std::move(publish), config_.publish_queue_messages,
+                                           [this] { RaiseFrameThread("publisher"); });
   publisher_->Start();
   ControlServer::Handlers handlers;
   handlers.status = [this](const std::string& id, mend::v1::StatusReply* reply) {
@@ -214,11 +227,12 @@ Status Daemon::Start() {
   spdlog::info("mendd {} listening: ingest {}, publish {}, control {}", kDaemonVersion, bound_ingest_,
                bound_publish_, bound_control_);
   spdlog::info("config: lookahead {} ms, window {} ms, method {}, late solves {}, idle timeout {} ms, "
-               "reorder {} frames, max message {} bytes, {} workers, {} solve threads",
+               "reorder {} frames, max message {} bytes, {} workers, {} solve threads, frame "
+               "threads nice {}",
                config_.lookahead_ms, config_.window_ms, config_.method, config_.late_solves,
                config_.idle_timeout_ms,
                config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
-               config_.solve_threads);
+               config_.solve_threads, config_.frame_threads_nice);
   return Status::Ok();
 }
 
@@ -267,6 +281,7 @@ void Daemon::ScheduleSweep() {
 }
 
 void Daemon::IngestLoop() {
+  RaiseFrameThread("ingest");
   proto::IngestLimits limits;
   limits.max_message_bytes = static_cast<size_t>(config_.max_message_bytes);
   proto::IngestDecoder decoder(limits);

@@ -9,6 +9,7 @@
 //                   so a stream's messages run in order, one at a time, and a
 //                   slow stream occupies one thread while the others go on.
 //                   The strand runs the stream's StreamProcessor
+//   (ingest, workers and publisher run at nice `frame_threads_nice` if set)
 //   solve pool      `solve_threads` low-priority (nice 10) threads running
 //                   window solves; results are adopted back on the strand
 //   publisher       the only user of the PUB socket (publisher.h)
@@ -90,6 +91,8 @@ class Daemon {
   std::shared_ptr<StreamEntry> FindStream(const std::string& id);
   std::shared_ptr<StreamEntry> CreateStream(const std::string& id);
   void ScheduleSweep();
+  // Applies frame_threads_nice to the calling thread (warns once if refused).
+  void RaiseFrameThread(const char* which);
   void Drain();
   Status BuildStatus(const std::string& stream_id, mend::v1::StatusReply* reply);
   Result<uint64_t> ResetStream(const std::string& stream_id);
@@ -121,6 +124,7 @@ class Daemon {
   std::mutex global_mu_;
   std::map<std::string, uint64_t> global_rejects_;
   std::atomic<uint64_t> messages_in_{0};
+  std::atomic<bool> priority_warned_{false};
   RateLimiter global_log_limiter_;  // ingest thread only
 };
 

@@ -11,8 +11,10 @@
 
 namespace mend::server {
 
-Publisher::Publisher(zmq::socket_t socket, int queue_capacity)
-    : socket_(std::move(socket)), capacity_(static_cast<size_t>(queue_capacity)) {
+Publisher::Publisher(zmq::socket_t socket, int queue_capacity, std::function<void()> thread_init)
+    : socket_(std::move(socket)),
+      capacity_(static_cast<size_t>(queue_capacity)),
+      thread_init_(std::move(thread_init)) {
   queue_.reserve(256);
 }
 
@@ -42,6 +44,7 @@ bool Publisher::Enqueue(OutboundMessage message) {
 }
 
 void Publisher::Loop() {
+  if (thread_init_) thread_init_();
   std::vector<OutboundMessage> batch;
   batch.reserve(256);
   proto::PublishEncoder encoder;

@@ -19,6 +19,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -32,8 +33,9 @@ namespace mend::server {
 
 class Publisher {
  public:
-  // Takes a bound PUB socket.
-  Publisher(zmq::socket_t socket, int queue_capacity);
+  // Takes a bound PUB socket. `thread_init` (optional) runs first on the
+  // publisher thread (mendd sets its priority there).
+  Publisher(zmq::socket_t socket, int queue_capacity, std::function<void()> thread_init = {});
   ~Publisher();
   Publisher(const Publisher&) = delete;
   Publisher& operator=(const Publisher&) = delete;
@@ -54,6 +56,7 @@ class Publisher {
 
   zmq::socket_t socket_;
   const size_t capacity_;
+  std::function<void()> thread_init_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::vector<OutboundMessage> queue_;

@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -31,7 +32,7 @@ using namespace std::chrono_literals;
 const char* kUsage =
     "usage: mend bench FILE (--daemon-binary PATH | --via INGEST --subscribe PUBLISH [--control EP])\n"
     "                  [--rate HZ] [--markers N] [--frames N] [--lookahead-ms N] [--warmup N]\n"
-    "                  [--json]\n"
+    "                  [--daemon-options NAME=VALUE[,NAME=VALUE...]] [--json]\n"
     "\n"
     "Measures the latency mendd adds, end to end on loopback: starts its own mendd\n"
     "(--daemon-binary, on free loopback ports) or uses a running one (--via), replays FILE\n"
@@ -44,6 +45,8 @@ const char* kUsage =
     "  --frames N         frames to send, looping the recording (default: its length)\n"
     "  --lookahead-ms N   mendd's lookahead (with --daemon-binary; default 0)\n"
     "  --warmup N         leave the first N frames out of the figures (default 0)\n"
+    "  --daemon-options L more mendd settings (with --daemon-binary), e.g.\n"
+    "                     frame-threads-nice=-10,workers=2\n"
     "  --json             one JSON object\n";
 
 int Fail(const std::string& message, int code = 1) {
@@ -78,7 +81,8 @@ int RunBench(const Args& args) {
     return 0;
   }
   const auto unknown = args.Unknown({"daemon-binary", "via", "subscribe", "control", "rate",
-                                     "markers", "frames", "lookahead-ms", "warmup", "json"});
+                                     "markers", "frames", "lookahead-ms", "warmup",
+                                     "daemon-options", "json"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   if (args.positional().size() != 1) return Fail(std::string("expected one FILE\n\n") + kUsage, 2);
   const bool own_daemon = args.Has("daemon-binary");
@@ -115,12 +119,22 @@ int RunBench(const Args& args) {
                                      "tcp://127.0.0.1:*", "--lookahead-ms",
                                      std::to_string(lookahead_ms), "--log-level", "warn",
                                      "--ready-file", ready_file};
+    std::stringstream options(args.GetOr("daemon-options", ""));
+    std::string option;
+    while (std::getline(options, option, ',')) {
+      if (option.empty()) continue;
+      const auto eq = option.find('=');
+      if (eq == std::string::npos || eq == 0)
+        return Fail("--daemon-options: expected NAME=VALUE, got '" + option + "'", 2);
+      argv.push_back("--" + option.substr(0, eq));
+      argv.push_back(option.substr(eq + 1));
+    }
     auto child = ChildProcess::Spawn(argv);
     if (!child.ok()) return Fail(child.status().message());
     daemon.emplace(std::move(*child));
     auto ready = WaitForReadyFile(ready_file, 10s, &*daemon);
     std::remove(ready_file.c_str());
-    if (!ready.ok()) return Fail(ready.status().message());
+    if (!ready.ok()) return Fail(ready.status().message() + " (see its messages above)");
     ingest = (*ready)["ingest"];
     publish = (*ready)["publish"];
     control_endpoint = (*ready)["control"];
