@@ -61,6 +61,7 @@ Result<std::unique_ptr<WindowSolver>> MakeRobustSolver(const SolverParams& param
   reader.Read("detection_lambda_ratio", &o.detection_lambda_ratio);
   reader.Read("detection_smoothness", &o.detection_smoothness);
   reader.Read("smoothness", &o.admm.smoothness);
+  reader.Read("p", &o.admm.p);
   reader.Read("rho", &o.admm.rho);
   reader.Read("path_steps", &o.admm.path_steps);
   reader.Read("lambda_min_ratio", &o.admm.lambda_min_ratio);

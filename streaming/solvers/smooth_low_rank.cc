@@ -15,6 +15,7 @@ Status SmoothLowRankOptions::Validate() const {
   if (!(rho > 0) || !std::isfinite(rho)) return Status::InvalidArgument("rho must be > 0");
   if (!(outlier_mad_factor >= 0)) return Status::InvalidArgument("outlier_mad_factor must be >= 0");
   if (path_steps < 1) return Status::InvalidArgument("path_steps must be >= 1");
+  if (!(p > 0) || p > 1) return Status::InvalidArgument("p must be in (0, 1]");
   if (!(lambda_min_ratio > 0) || lambda_min_ratio >= 1) {
     return Status::InvalidArgument("lambda_min_ratio must be in (0, 1)");
   }
@@ -110,7 +111,11 @@ SmoothLowRankResult SolveSmoothLowRank(const Eigen::MatrixXd& x, const Mask& obs
     const double t = o.path_steps == 1 ? 1.0 : double(step) / double(o.path_steps - 1);
     const double lambda = sigma1 * std::pow(lambda_last / sigma1, t);
     const double threshold = lambda / o.rho;
-    const SpectralMap soft = [threshold](double s, int) { return std::max(s - threshold, 0.0); };
+    const double p = o.p;
+    const double penalty = p >= 1.0 ? threshold : std::pow(threshold / SchattenThresholdConstant(p), 2.0 - p);
+    const SpectralMap soft = [threshold, penalty, p](double s, int) {
+      return p >= 1.0 ? std::max(s - threshold, 0.0) : GeneralizedSoftThreshold(s, penalty, p);
+    };
     const bool last_step = step == o.path_steps - 1;
     const int cap = last_step ? o.max_iterations - total
                               : std::min(o.max_iterations - total, std::max(20, o.max_iterations / (2 * o.path_steps)));
@@ -201,6 +206,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSmoothLowRankSolver(const SolverParams
   SmoothLowRankOptions o;
   ParamReader reader("smooth_low_rank", params);
   reader.Read("smoothness", &o.smoothness);
+  reader.Read("p", &o.p);
   reader.Read("rho", &o.rho);
   reader.Read("path_steps", &o.path_steps);
   reader.Read("lambda_min_ratio", &o.lambda_min_ratio);

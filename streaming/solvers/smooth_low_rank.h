@@ -1,5 +1,6 @@
 // Low rank + temporal smoothness (+ optional sparse error): the survey's
-// Eq. 23 with the second-order difference prior of Eq. 13,
+// Eq. 23 with the second-order difference prior of Eq. 13 (and, with p < 1,
+// the Schatten-p variant of Eq. 28),
 //
 //   min_{L, E}  lambda ||L||_* + 1/2 ||P_Omega(M - L - E)||_F^2
 //               + beta/2 ||D L||_F^2 + tau_E^2/2 #{(f,m) in Omega : E_{f,m} != 0}
@@ -58,6 +59,12 @@ struct SmoothLowRankOptions {
   double outlier_mad_factor = 0.0;
   double rho = 1.0;                // ADMM penalty (> 0)
   int path_steps = 5;              // lambdas on the path (>= 1)
+  // Schatten exponent of the low-rank term: 1 = nuclear norm (Eq. 23); < 1
+  // replaces the Z-step's soft threshold by GST (schatten_p.h, Sec. 5.2),
+  // the Schatten-p + smoothness model of Eq. 28 (without its bone term; add
+  // bones=1). Default 0.5: on cut long gaps in HDM 6.8 mm against 16.3 mm
+  // for p = 1, on 85_02 160 against 166 mm.
+  double p = 0.5;
   double lambda_min_ratio = 2e-3;  // last lambda / sigma_1 (in (0, 1))
   int max_iterations = 400;        // total ADMM iterations (>= 1)
   double tolerance = 1e-4;         // relative primal residual and change (> 0)
@@ -89,7 +96,7 @@ class SmoothLowRankSolver final : public WindowSolver {
   SmoothLowRankOptions options_;
 };
 
-// Parameters: smoothness, rho, path_steps, lambda_min_ratio, max_iterations,
+// Parameters: smoothness, p, rho, path_steps, lambda_min_ratio, max_iterations,
 // tolerance (E is off; see robust.h for Eq. 23 with E).
 Result<std::unique_ptr<WindowSolver>> MakeSmoothLowRankSolver(const SolverParams& params);
 

@@ -17,9 +17,12 @@
 // the current completion) so the free leading components describe motion,
 // not the mean pose.
 //
-// r: `rank` if > 0, else the smallest r whose leading singular values hold
-// `energy` of the centred, interpolated window's energy (clamped to
-// [1, 3M - 1]). 1/beta = threshold_ratio * sigma_1 (a scale, not a model
+// r: `rank` if > 0 (default 8), else the smallest r whose leading singular
+// values hold `energy` of the centred, interpolated window's energy (clamped
+// to [1, 3M - 1]). The leading r components are free, so a long gap is only
+// determined by the tail penalty: with r from energy 0.999 (r ~ 35 on HDM)
+// long gaps came out at ~100 mm, with r = 2..8 at 10-12 mm (85_02 and HDM,
+// cut gaps), hence the fixed default. 1/beta = threshold_ratio * sigma_1 (a scale, not a model
 // parameter: the constrained problem's solution does not depend on beta).
 // Summary: iterations = inner iterations summed, final_residual = last
 // relative change, rank = r, notes = outer steps.
@@ -35,7 +38,7 @@
 namespace mend::streaming::solvers {
 
 struct TruncatedNuclearOptions {
-  int rank = 0;                  // r; 0 = from `energy`
+  int rank = 8;                  // r; 0 = from `energy` (see above)
   double energy = 0.999;         // share of energy the free components hold, in (0, 1)
   int outer_iterations = 4;      // A_l, B_l updates (>= 1)
   int max_inner_iterations = 150;  // ADMM iterations per outer step (>= 1)

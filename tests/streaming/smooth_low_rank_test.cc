@@ -56,8 +56,8 @@ TEST(SmoothLowRank, SmoothnessPullsANoisyFillTowardTheTruth) {
   std::normal_distribution<double> normal(0.0, 3.0);
   for (int i = 0; i < noisy.size(); ++i) noisy(i) += normal(rng);
   const Eigen::MatrixXd x = Hide(noisy, mask);
-  auto rough = MakeSolver("smooth_low_rank", {{"rigid", "0"}, {"smoothness", "0"}});
-  auto smooth = MakeSolver("smooth_low_rank", {{"rigid", "0"}, {"smoothness", "20"}});
+  auto rough = MakeSolver("smooth_low_rank", {{"rigid", "0"}, {"p", "1"}, {"smoothness", "0"}});
+  auto smooth = MakeSolver("smooth_low_rank", {{"rigid", "0"}, {"p", "1"}, {"smoothness", "20"}});
   ASSERT_TRUE(rough.ok() && smooth.ok());
   auto a = (*rough)->Solve(WindowProblem(x, mask));
   auto b = (*smooth)->Solve(WindowProblem(x, mask));

@@ -26,7 +26,7 @@ TEST(TruncatedNuclear, RecoversLowRankWithKnownRank) {
 TEST(TruncatedNuclear, RankFromEnergyAndCapReported) {
   const Eigen::MatrixXd truth = LowRankWindow(200, 10, 2, 43);
   const Mask mask = CutGaps(200, 10, 4, 30, 44);
-  auto solver = MakeSolver("truncated_nuclear", {{"rigid", "0"}, {"max_inner_iterations", "2"},
+  auto solver = MakeSolver("truncated_nuclear", {{"rigid", "0"}, {"rank", "0"}, {"max_inner_iterations", "2"},
                                                  {"outer_iterations", "1"}, {"tolerance", "1e-12"}});
   ASSERT_TRUE(solver.ok());
   const Eigen::MatrixXd x = Hide(truth, mask);
