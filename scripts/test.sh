@@ -16,7 +16,10 @@ ctest --test-dir build --output-on-failure -j"$JOBS" --timeout 600
 
 if [ "${MEND_SKIP_SANITIZE:-0}" != 1 ]; then
   echo "== build (ASan + UBSan)"
-  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DMEND_WERROR=ON -DMEND_SANITIZE=ON \
+  # Debug keeps assertions (Eigen's bounds checks included); -O1 keeps the
+  # numerical tests within minutes instead of hours under the sanitizers.
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+        -DMEND_WERROR=ON -DMEND_SANITIZE=ON \
         -DMEND_BUILD_BENCHMARKS=OFF >/dev/null
   cmake --build build-asan -j"$JOBS"
   echo "== tests under ASan + UBSan"

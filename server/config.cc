@@ -119,6 +119,8 @@ const std::vector<Setting>& Settings() {
       IntSetting("overload-wait-ms", "wait this long for room in a full stream queue before rejecting",
                  &DaemonConfig::overload_wait_ms),
       IntSetting("max-streams", "most streams known at once", &DaemonConfig::max_streams),
+      IntSetting("drain-timeout-ms", "longest shutdown drain before giving up (exit 1)",
+                 &DaemonConfig::drain_timeout_ms),
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
       IntSetting("solve-threads", "low-priority threads running window solves",
                  &DaemonConfig::solve_threads),
@@ -192,6 +194,9 @@ Status DaemonConfig::Validate() const {
   if (overload_wait_ms < 0 || overload_wait_ms > 60000)
     return Status::InvalidArgument("overload-wait-ms: must be in [0, 60000] (got " +
                                    std::to_string(overload_wait_ms) + ")");
+  if (drain_timeout_ms < 100 || drain_timeout_ms > 3600000)
+    return Status::InvalidArgument("drain-timeout-ms: must be in [100, 3600000] (got " +
+                                   std::to_string(drain_timeout_ms) + ")");
   if (max_streams < 1 || max_streams > 100000)
     return Status::InvalidArgument("max-streams: must be in [1, 100000] (got " +
                                    std::to_string(max_streams) + ")");

@@ -65,6 +65,10 @@ struct DaemonConfig {
   int64_t overload_wait_ms = 200;
   int max_streams = 256;                // descriptions beyond this many live streams are rejected
 
+  // Shutdown: SIGINT/SIGTERM drain every stream within this long; past it
+  // (a session that never returns) mendd publishes what it has and exits 1.
+  int64_t drain_timeout_ms = 10000;
+
   // Threads.
   int worker_threads = 2;  // run the per-stream sessions (one strand per stream)
   int solve_threads = 1;   // run background window solves at low priority (nice 10)

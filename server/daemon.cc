@@ -255,6 +255,8 @@ Status Daemon::Run(bool handle_signals, const std::function<void()>& on_ready) {
   signals.cancel();
   sweep_timer_.cancel();
   Drain();
+  if (drain_timed_out_)
+    return Status::Unavailable("shutdown did not finish within drain-timeout-ms; a thread is stuck");
   return Status::Ok();
 }
 
@@ -461,16 +463,41 @@ std::shared_ptr<Daemon::StreamEntry> Daemon::CreateStream(const std::string& id)
   return entry;
 }
 
+namespace {
+// Joins `pool` unless that takes past `deadline_ns` (a session or solve that
+// never returns): then the joiner is left behind and false returned.
+bool JoinBefore(boost::asio::thread_pool& pool, int64_t deadline_ns) {
+  auto done = std::make_shared<std::promise<void>>();
+  auto joined = done->get_future();
+  std::thread joiner([&pool, done] {
+    pool.join();
+    done->set_value();
+  });
+  const auto wait = std::chrono::nanoseconds(std::max<int64_t>(0, deadline_ns - SteadyNowNs()));
+  if (joined.wait_for(wait) != std::future_status::ready) {
+    joiner.detach();
+    return false;
+  }
+  joiner.join();
+  return true;
+}
+}  // namespace
+
 void Daemon::Drain() {
   if (drained_) return;
   drained_ = true;
+  const int64_t deadline_ns = SteadyNowNs() + config_.drain_timeout_ms * 1'000'000;
   stop_ingest_.store(true);
   if (ingest_thread_.joinable()) ingest_thread_.join();
   if (control_) control_->Stop();
   // Let queued window solves finish (at most one per stream) rather than
   // abandon them: a stream waiting for a late solve (wait_for_late_solves)
   // must get it.
-  solvers_.join();
+  if (!JoinBefore(solvers_, deadline_ns)) {
+    drain_timed_out_ = true;
+    spdlog::critical("a window solve did not finish within drain-timeout-ms {}", config_.drain_timeout_ms);
+    solvers_.stop();
+  }
   std::vector<std::shared_ptr<StreamEntry>> entries;
   {
     std::lock_guard lock(streams_mu_);
@@ -480,7 +507,13 @@ void Daemon::Drain() {
     auto self = e;
     boost::asio::post(e->strand, [self] { self->processor->OnShutdown(SteadyNowNs()); });
   }
-  workers_.join();
+  if (!JoinBefore(workers_, deadline_ns)) {
+    // A session that never returns: publish what the others drained and give up.
+    drain_timed_out_ = true;
+    spdlog::critical("streams did not drain within drain-timeout-ms {} (a session is stuck); "
+                     "publishing what the others drained",
+                     config_.drain_timeout_ms);
+  }
   if (publisher_) publisher_->Stop();
   uint64_t in = 0, out = 0;
   for (auto& e : entries) {

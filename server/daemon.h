@@ -70,6 +70,9 @@ class Daemon {
   // Runs until SIGINT/SIGTERM (when handle_signals) or RequestStop(), then
   // drains every stream and stops all threads. `on_ready` runs once the
   // signal handlers are installed (mendd writes its --ready-file there).
+  // Unavailable when the drain took longer than drain_timeout_ms (a session
+  // or solve that never returns): the Daemon then holds a stuck thread and
+  // must not be destroyed; the process should exit at once (std::_Exit).
   Status Run(bool handle_signals = true, const std::function<void()>& on_ready = {});
   void RequestStop();
 
@@ -117,6 +120,7 @@ class Daemon {
   std::atomic<bool> stop_ingest_{false};
   bool started_ = false;
   bool drained_ = false;
+  bool drain_timed_out_ = false;
 
   std::mutex streams_mu_;
   std::map<std::string, std::shared_ptr<StreamEntry>> streams_;

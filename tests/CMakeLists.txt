@@ -12,8 +12,9 @@ function(mend_module_tests module)
     MEND_SOURCE_DIR="${MEND_SOURCE_ROOT}"
     MEND_BINARY_DIR="${CMAKE_BINARY_DIR}")
   include(GoogleTest)
-  # Tests whose name contains "Slow" also get the label "slow" (skipped under
-  # sanitizers), as in tests/integration.
+  # Tests whose name contains "Slow" get the label "slow" instead (skipped under
+  # sanitizers), as in tests/integration. (A list value such as "m;slow" would
+  # be split into separate property arguments here, so one label only.)
   gtest_discover_tests(${module}_tests
     TEST_FILTER "-*Slow*"
     WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
@@ -23,7 +24,7 @@ function(mend_module_tests module)
     TEST_FILTER "*Slow*"
     WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
     DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${module};slow" TIMEOUT 900)
+    PROPERTIES LABELS slow TIMEOUT 900)
 endfunction()
 
 mend_module_tests(streaming mend::streaming)

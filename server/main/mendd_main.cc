@@ -2,6 +2,7 @@
 // optional config file), binds its endpoints, runs until SIGINT/SIGTERM, drains
 // every stream and exits 0. Exit codes: 2 bad configuration, 1 run-time failure.
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -91,8 +92,10 @@ int main(int argc, char** argv) {
     }
   });
   if (!run.ok()) {
+    // A stuck thread: the daemon cannot be destroyed cleanly; leave now.
     spdlog::critical("{}", run.ToString());
-    return 1;
+    spdlog::shutdown();
+    std::_Exit(1);
   }
   return ready_ok ? 0 : 1;
 }

@@ -26,36 +26,71 @@ Eigen::MatrixXd KhatriRao(const Eigen::MatrixXd& b, const Eigen::MatrixXd& c) {
 
 // The temporal block of smooth CP: minimises over A (F x R)
 //   sum_f |W_f (y_f - a_f K^T)|^2 + alpha sum_f |a_{f+1} - a_f|^2 + ridge |A|^2,
-// whose normal equations are block tridiagonal (diagonal blocks the frame's
-// observed Gram + alpha (1 or 2) I, off-diagonal blocks -alpha I). Solved by
-// block LU (block Thomas), O(F R^3); every Schur complement is positive
-// definite because the whole system is.
-// grams[frame_gram[f]] is frame f's Gram (ridge included).
-Eigen::MatrixXd SmoothTemporalBlock(const Eigen::MatrixXd& rhs, const std::vector<Eigen::MatrixXd>& grams,
-                                    const std::vector<int>& frame_gram, double alpha) {
+// whose normal equations are
+//   a_f (G - C_f) + alpha (L A)_f = rhs_f,
+// with G the full-frame Gram (ridge included), C_f the Gram of frame f's
+// missing columns and L = D^T D the first-difference Laplacian. Solved by
+// conjugate gradients preconditioned with the complete-frame system
+// G (x) I + alpha L (x) I, which the eigenvectors of G split into R
+// tridiagonal solves: O(F R^2) per CG step, warm started from `a0`.
+Eigen::MatrixXd SmoothTemporalBlock(const Eigen::MatrixXd& rhs, const Eigen::MatrixXd& gram,
+                                    const std::vector<MissingPattern>& patterns,
+                                    const std::vector<Eigen::MatrixXd>& corrections, double alpha,
+                                    const Eigen::MatrixXd& a0) {
   const Eigen::Index frames = rhs.rows();
   const Eigen::Index r = rhs.cols();
-  std::vector<Eigen::LLT<Eigen::MatrixXd>> schur(frames);
-  Eigen::MatrixXd z(r, frames);
-  for (Eigen::Index f = 0; f < frames; ++f) {
-    Eigen::MatrixXd block = grams[frame_gram[f]];
-    const double neighbours = (f > 0 ? 1.0 : 0.0) + (f + 1 < frames ? 1.0 : 0.0);
-    block.diagonal().array() += alpha * neighbours;
-    Eigen::VectorXd b = rhs.row(f).transpose();
-    if (f > 0) {
-      // S_f = A_f - alpha^2 S_{f-1}^-1, z_f = b_f + alpha S_{f-1}^-1 z_{f-1}.
-      block -= alpha * alpha * schur[f - 1].solve(Eigen::MatrixXd::Identity(r, r));
-      b += alpha * schur[f - 1].solve(z.col(f - 1));
+  auto laplacian = [&](const Eigen::MatrixXd& v) {
+    Eigen::MatrixXd out = Eigen::MatrixXd::Zero(frames, r);
+    if (frames > 1) {
+      const Eigen::MatrixXd d = v.bottomRows(frames - 1) - v.topRows(frames - 1);
+      out.bottomRows(frames - 1) += d;
+      out.topRows(frames - 1) -= d;
     }
-    schur[f].compute(block);
-    z.col(f) = b;
-  }
-  Eigen::MatrixXd a(frames, r);
-  Eigen::VectorXd next = schur[frames - 1].solve(z.col(frames - 1));
-  a.row(frames - 1) = next.transpose();
-  for (Eigen::Index f = frames - 2; f >= 0; --f) {
-    next = schur[f].solve(z.col(f) + alpha * next);
-    a.row(f) = next.transpose();
+    return out;
+  };
+  auto apply = [&](const Eigen::MatrixXd& v) {
+    Eigen::MatrixXd out = v * gram + alpha * laplacian(v);
+    for (size_t p = 0; p < patterns.size(); ++p) {
+      for (int f : patterns[p].frames) out.row(f).noalias() -= v.row(f) * corrections[p];
+    }
+    return out;
+  };
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
+  const Eigen::MatrixXd& q = eig.eigenvectors();
+  auto precondition = [&](const Eigen::MatrixXd& v) {
+    Eigen::MatrixXd t = v * q;
+    for (Eigen::Index k = 0; k < r; ++k) {
+      // (alpha L + lambda_k I) z = t_k by the Thomas algorithm.
+      const double lambda = std::max(eig.eigenvalues()(k), 1e-300);
+      Eigen::VectorXd diag(frames), rhs_k = t.col(k);
+      for (Eigen::Index f = 0; f < frames; ++f) {
+        diag(f) = lambda + alpha * ((f > 0 ? 1.0 : 0.0) + (f + 1 < frames ? 1.0 : 0.0));
+      }
+      for (Eigen::Index f = 1; f < frames; ++f) {
+        const double w = -alpha / diag(f - 1);
+        diag(f) -= w * -alpha;
+        rhs_k(f) -= w * rhs_k(f - 1);
+      }
+      t(frames - 1, k) = rhs_k(frames - 1) / diag(frames - 1);
+      for (Eigen::Index f = frames - 2; f >= 0; --f) t(f, k) = (rhs_k(f) + alpha * t(f + 1, k)) / diag(f);
+    }
+    return Eigen::MatrixXd(t * q.transpose());
+  };
+  Eigen::MatrixXd a = a0;
+  Eigen::MatrixXd res = rhs - apply(a);
+  Eigen::MatrixXd z = precondition(res);
+  Eigen::MatrixXd dir = z;
+  double rz = res.cwiseProduct(z).sum();
+  const double target = 1e-8 * std::max(rhs.norm(), 1e-300);
+  for (int it = 0; it < 200 && res.norm() > target; ++it) {
+    const Eigen::MatrixXd ad = apply(dir);
+    const double step = rz / std::max(dir.cwiseProduct(ad).sum(), 1e-300);
+    a += step * dir;
+    res -= step * ad;
+    z = precondition(res);
+    const double rz_next = res.cwiseProduct(z).sum();
+    dir = z + (rz_next / std::max(rz, 1e-300)) * dir;
+    rz = rz_next;
   }
   return a;
 }
@@ -95,13 +130,12 @@ Status CpCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
 
   // Rank.
   Eigen::RowVectorXd mean = x.colwise().mean();
+  const Eigen::MatrixXd gram = SpatialGram(x, problem.observed);
   int rank = options_.rank;
   if (rank == 0) {
-    const Eigen::MatrixXd centred = x.rowwise() - mean;
     Eigen::VectorXd ev;
-    LeadingEigenvectors(centred.transpose() * centred, 0, &ev);
-    const int r1 = RankForEnergy(ev, options_.energy, static_cast<int>(ev.size()));
-    rank = std::clamp(3 * r1, 3, options_.max_rank);
+    LeadingEigenvectors(gram, 0, &ev);
+    rank = std::clamp(RankForEnergy(ev, options_.energy, static_cast<int>(ev.size())), 3, options_.max_rank);
   }
 
   // Deterministic start: B and C from the leading eigenvectors of the mode-2
@@ -111,8 +145,6 @@ Status CpCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
   Eigen::MatrixXd b = SeededUniform(markers, rank, options_.seed);
   Eigen::MatrixXd c = SeededUniform(3, rank, options_.seed + 1);
   {
-    const Eigen::MatrixXd centred = x.rowwise() - mean;
-    const Eigen::MatrixXd gram = centred.transpose() * centred;
     const Eigen::MatrixXd lb = LeadingEigenvectors(MarkerGram(gram), std::min<Eigen::Index>(rank, markers));
     const Eigen::MatrixXd lc = LeadingEigenvectors(CoordinateGram(gram), std::min(rank, 3));
     b.leftCols(lb.cols()) = lb;
@@ -147,16 +179,13 @@ Status CpCompletionSolver::SolveImpl(const WindowProblem& problem, WindowSolutio
     if (!smooth) {
       a = MaskedRowLeastSquares(ym, problem.observed, patterns, basis, options_.ridge);
     } else {
-      const Eigen::MatrixXd full = basis * basis.transpose();
+      Eigen::MatrixXd full = basis * basis.transpose();
       const double ridge = options_.ridge * std::max(full.trace() / rank, 1e-300);
-      std::vector<Eigen::MatrixXd> grams{full};
-      std::vector<int> frame_gram(frames, 0);
-      for (const MissingPattern& p : patterns) {
-        grams.push_back(PatternGram(full, basis, p.missing_markers));
-        for (int f : p.frames) frame_gram[f] = static_cast<int>(grams.size()) - 1;
-      }
-      for (Eigen::MatrixXd& g : grams) g.diagonal().array() += ridge;
-      a = SmoothTemporalBlock(ym * k, grams, frame_gram, options_.smoothness);
+      std::vector<Eigen::MatrixXd> corrections;
+      corrections.reserve(patterns.size());
+      for (const MissingPattern& p : patterns) corrections.push_back(full - PatternGram(full, basis, p.missing_markers));
+      full.diagonal().array() += ridge;
+      a = SmoothTemporalBlock(ym * k, full, patterns, corrections, options_.smoothness, a);
     }
     // B block: marker m's row by least squares on the frames where it is seen,
     //   (A_obs^T A_obs * C^T C) b_m = sum_c c_c * (Y_obs^T A)(3m + c).

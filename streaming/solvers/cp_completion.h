@@ -61,12 +61,12 @@ namespace mend::streaming::solvers {
 struct CpOptions {
   int rank = 0;                 // R; 0 = automatic (see above)
   int max_rank = 60;            // cap of the automatic rank
-  double energy = 0.999;        // share of mode-1 energy for the automatic rank
+  double energy = 0.9999;       // share of mode-1 energy for the automatic rank
   double smoothness = 0.0;      // alpha (Eq. 34); 0 = plain CP (Eq. 33)
-  double ridge = 1e-9;          // Tikhonov weight on the temporal rows, relative to the mean
+  double ridge = 1e-3;          // Tikhonov weight on the temporal rows, relative to the mean
                                 // eigenvalue of the basis Gram (shrinks ill-determined frames)
-  int max_iterations = 500;
-  double tolerance = 1e-6;      // on the relative change of the completed window
+  int max_iterations = 200;
+  double tolerance = 1e-5;      // on the relative change of the completed window
   uint64_t seed = 1;            // factor initialisation
 
   // OK, or InvalidArgument naming the bad field.

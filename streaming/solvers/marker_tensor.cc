@@ -113,6 +113,22 @@ Eigen::VectorXd SolveProx(const Eigen::MatrixXd& g, const Eigen::VectorXd& rhs, 
   return a.ldlt().solve(b);
 }
 
+Eigen::MatrixXd SpatialGram(const Eigen::MatrixXd& x, const Mask& observed) {
+  std::vector<int> complete;
+  for (Eigen::Index f = 0; f < observed.rows(); ++f) {
+    if (observed.row(f).all()) complete.push_back(static_cast<int>(f));
+  }
+  const Eigen::Index frames = x.rows();
+  if (static_cast<Eigen::Index>(complete.size()) >= std::max<Eigen::Index>(30, frames / 10)) {
+    Eigen::MatrixXd c(complete.size(), x.cols());
+    for (size_t i = 0; i < complete.size(); ++i) c.row(i) = x.row(complete[i]);
+    c.rowwise() -= c.colwise().mean();
+    return (c.transpose() * c) * (static_cast<double>(frames) / static_cast<double>(complete.size()));
+  }
+  const Eigen::MatrixXd y = x.rowwise() - x.colwise().mean();
+  return y.transpose() * y;
+}
+
 Eigen::MatrixXd SeededUniform(Eigen::Index rows, Eigen::Index cols, uint64_t seed) {
   std::mt19937_64 rng(seed);
   Eigen::MatrixXd out(rows, cols);

@@ -80,6 +80,12 @@ Eigen::RowVectorXd MaskedColumnMean(const Eigen::MatrixXd& d, const Eigen::Matri
 Eigen::VectorXd SolveProx(const Eigen::MatrixXd& g, const Eigen::VectorXd& rhs, const Eigen::VectorXd& prior,
                           double s, double ridge, double rho);
 
+// The column Gram (3M x 3M) of the centred window, from the complete frames
+// when at least max(30, F / 10) exist (rescaled to F frames), else from all
+// frames of `x` (the interpolated start): gaps filled by straight lines would
+// otherwise seed ranks and factors with interpolation artefacts.
+Eigen::MatrixXd SpatialGram(const Eigen::MatrixXd& x, const Mask& observed);
+
 // Deterministic uniform numbers in [-1, 1) (std::mt19937_64, whose output the
 // standard fixes; no implementation-defined distribution), for initialisation.
 Eigen::MatrixXd SeededUniform(Eigen::Index rows, Eigen::Index cols, uint64_t seed);

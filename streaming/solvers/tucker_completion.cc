@@ -41,25 +41,6 @@ Eigen::MatrixXd Svt(const Eigen::MatrixXd& y, double tau, double* nuclear) {
   return (y * v) * shrink.asDiagonal() * v.transpose();
 }
 
-// The column Gram (3M x 3M) of the centred window, from the complete frames
-// when at least max(30, F / 10) exist (rescaled to F frames), else from all
-// frames of the interpolated start.
-Eigen::MatrixXd SpatialGram(const Eigen::MatrixXd& x, const Mask& observed) {
-  std::vector<int> complete;
-  for (Eigen::Index f = 0; f < observed.rows(); ++f) {
-    if (observed.row(f).all()) complete.push_back(static_cast<int>(f));
-  }
-  const Eigen::Index frames = x.rows();
-  if (static_cast<Eigen::Index>(complete.size()) >= std::max<Eigen::Index>(30, frames / 10)) {
-    Eigen::MatrixXd c(complete.size(), x.cols());
-    for (size_t i = 0; i < complete.size(); ++i) c.row(i) = x.row(complete[i]);
-    c.rowwise() -= c.colwise().mean();
-    return (c.transpose() * c) * (static_cast<double>(frames) / static_cast<double>(complete.size()));
-  }
-  const Eigen::MatrixXd y = x.rowwise() - x.colwise().mean();
-  return y.transpose() * y;
-}
-
 // Re-orthonormalises factor n (A = Q R, thin) and moves R into the core
 // (R1 x R2R3, column j R3 + k): the model G x_n A is unchanged.
 void GaugeToCore(Eigen::MatrixXd* factor, int mode, Eigen::Index r2, Eigen::Index r3, Eigen::MatrixXd* core) {
@@ -243,7 +224,7 @@ namespace {
 
 Result<std::unique_ptr<WindowSolver>> MakeTucker(const std::string& name, const SolverParams& params, bool tnn) {
   TuckerOptions options;
-  if (tnn) options.nuclear_weight = 0.01;
+  if (tnn) options.nuclear_weight = 0.002;
   ParamReader reader(name, params);
   reader.Read("r1", &options.time_rank);
   reader.Read("r2", &options.marker_rank);

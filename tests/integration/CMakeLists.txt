@@ -26,4 +26,4 @@ gtest_discover_tests(integration_tests
   TEST_FILTER "*Slow*"
   WORKING_DIRECTORY ${MEND_SOURCE_ROOT}
   DISCOVERY_TIMEOUT 60
-  PROPERTIES LABELS "integration;slow" TIMEOUT 600)
+  PROPERTIES LABELS slow TIMEOUT 600)

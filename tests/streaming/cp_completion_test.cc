@@ -58,6 +58,7 @@ TEST(CpCompletion, RecoversSeededLowRankTensorExactly) {
   CpOptions options;
   options.rank = 3;
   options.max_iterations = 3000;
+  options.ridge = 1e-12;
   options.tolerance = 1e-12;
   CpCompletionSolver solver("cp", options);
   Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));
@@ -75,6 +76,7 @@ TEST(CpCompletion, SmoothVariantRecoversSmoothTensorClosely) {
   options.rank = 3;
   options.smoothness = 0.1;
   options.max_iterations = 3000;
+  options.ridge = 1e-12;
   options.tolerance = 1e-10;
   CpCompletionSolver solver("smooth_cp", options);
   Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));

@@ -67,6 +67,7 @@ TEST(TuckerCompletion, RecoversSeededLowRankTensorExactly) {
   options.time_rank = 5;
   options.marker_rank = 4;
   options.max_iterations = 3000;
+  options.ridge = 1e-12;
   options.tolerance = 1e-12;
   TuckerCompletionSolver solver("tucker", options);
   Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));
@@ -86,6 +87,7 @@ TEST(TuckerCompletion, ProximalSweepsReachTheSameAnswer) {
   options.coordinate_rank = 2;
   options.proximal = 0.5;
   options.max_iterations = 4000;
+  options.ridge = 1e-12;
   options.tolerance = 1e-12;
   TuckerCompletionSolver solver("tucker", options);
   Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));
@@ -101,6 +103,7 @@ TEST(TuckerCompletion, TemporalNuclearNormVariantStaysClose) {
   options.marker_rank = 4;
   options.nuclear_weight = 1e-3;
   options.max_iterations = 2000;
+  options.ridge = 1e-12;
   TuckerCompletionSolver solver("tucker_tnn", options);
   Result<WindowSolution> r = solver.Solve(WindowProblem(truth, observed));
   ASSERT_TRUE(r.ok());
