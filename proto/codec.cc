@@ -193,10 +193,16 @@ Status FromWireFrame(const mend::v1::InputFrame& f, const IngestLimits& limits, 
   frame.observed.resize(static_cast<size_t>(n));
   const float* p = f.position_mm().data();
   const bool* seen = f.observed().data();
+  // Narrowed once; a limit beyond float range (or inf) keeps every finite value.
+  const float max_abs = limits.max_abs_position_mm >= double(std::numeric_limits<float>::max())
+                            ? std::numeric_limits<float>::max()
+                            : static_cast<float>(limits.max_abs_position_mm);
   for (int i = 0; i < n; ++i) {
     const float x = p[3 * i], y = p[3 * i + 1], z = p[3 * i + 2];
     bool ok = seen[i];
-    if (ok && !(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) {
+    // One comparison per axis rejects NaN (every comparison false), infinity
+    // and absurd values alike.
+    if (ok && !(std::fabs(x) <= max_abs && std::fabs(y) <= max_abs && std::fabs(z) <= max_abs)) {
       ok = false;
       ++out->invalid_values;
     }
@@ -331,6 +337,10 @@ Status IngestLimits::Validate() const {
   if (max_bones < 0) {
     return Status::InvalidArgument("IngestLimits.max_bones must be >= 0, got " +
                                    std::to_string(max_bones));
+  }
+  if (!(max_abs_position_mm > 0.0)) {
+    return Status::InvalidArgument("IngestLimits.max_abs_position_mm must be > 0, got " +
+                                   std::to_string(max_abs_position_mm));
   }
   return Status::Ok();
 }

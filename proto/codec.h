@@ -15,10 +15,12 @@
 //
 // Missing markers (STYLE.md: never NaN inside the library):
 //   InputFrame.observed is the mask. On decode, a marker flagged observed whose
-//   x, y or z is NaN or infinite becomes missing (observed = 0, position 0) and
-//   is counted in IngestFrame::invalid_values; the frame is still good. The
-//   value under a missing marker is ignored on decode and written as 0 on
-//   encode. A non-finite residual becomes 0 and is counted in
+//   x, y or z is NaN, infinite or absurd (|value| > IngestLimits::
+//   max_abs_position_mm, default 1e6 mm = 1 km: no capture volume is that
+//   large, and one such value would wreck a low-rank fill) becomes missing
+//   (observed = 0, position 0) and is counted in IngestFrame::invalid_values;
+//   the frame is still good. The value under a missing marker is ignored on
+//   decode and written as 0 on encode. A non-finite residual becomes 0 and is counted in
 //   IngestFrame::invalid_residuals.
 //
 // Rejections: every decode failure returns a Status whose message says what
@@ -116,6 +118,9 @@ struct IngestLimits {
   size_t max_label_bytes = 256;         // one marker label
   int max_bones = 16384;                // skeleton entries
   size_t max_source_bytes = 1024;       // StreamDescription.source
+  // An observed coordinate beyond +-this (mm) is treated as missing and
+  // counted in IngestFrame::invalid_values, like NaN and infinity.
+  double max_abs_position_mm = 1e6;
 
   // OK, or InvalidArgument naming the bad field.
   Status Validate() const;
@@ -134,7 +139,7 @@ struct IngestFrame {
   uint64_t epoch = 0;
   int64_t send_time_ns = 0;    // producer CLOCK_REALTIME at send (0 if not set)
   streaming::Frame frame;      // observed mask applied; missing markers are 0
-  int invalid_values = 0;      // markers flagged observed with a NaN/inf coordinate (made missing)
+  int invalid_values = 0;      // markers flagged observed with a NaN/inf/absurd coordinate (made missing)
   int invalid_residuals = 0;   // non-finite residuals (made 0)
 };
 

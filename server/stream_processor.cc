@@ -215,6 +215,14 @@ void StreamProcessor::OnFrame(IngestedFrame frame, int64_t now_ns) {
       if (verdict == SequenceVerdict::kAccepted) {
         ++deltas.frames_in;
         deltas.invalid_values += static_cast<uint64_t>(invalid_values);
+        uint64_t suppressed = 0;
+        if (invalid_values > 0 && log_limiter_.Allow("invalid_values", now_ns, &suppressed)) {
+          spdlog::warn("stream '{}': frame {}: {} markers with a NaN, infinite or out-of-range "
+                       "coordinate treated as missing (invalid_values){}",
+                       stream_id_, sequence, invalid_values,
+                       suppressed ? fmt::format(" ({} more frames since the last report)", suppressed)
+                                  : std::string());
+        }
       } else {
         Reject(SequenceVerdictName(verdict),
                "frame " + std::to_string(sequence) + " (expected " +

@@ -75,7 +75,7 @@ Frame MakeFrame(int markers, uint64_t sequence, uint32_t seed, bool residuals = 
     f.observed[0] = f.observed[1] = f.observed[2] = f.observed[3] = 1;
     f.position_mm[0] = -0.0;
     f.position_mm[1] = static_cast<double>(std::numeric_limits<float>::denorm_min());
-    f.position_mm[2] = static_cast<double>(std::numeric_limits<float>::max());
+    f.position_mm[2] = 1e6;  // the largest magnitude IngestLimits accepts by default (exact in float)
     f.position_mm[3] = static_cast<double>(-std::numeric_limits<float>::min());
     f.position_mm[4] = static_cast<double>(std::nextafter(1.0f, 2.0f));
     f.position_mm[5] = static_cast<double>(static_cast<float>(0.1));
@@ -425,6 +425,31 @@ TEST(Codec, NonFiniteCoordinatesBecomeMissingAndAreCounted) {
   EXPECT_TRUE(SameBits(f.frame.position_mm[9], frame.position_mm[9]));
 }
 
+TEST(Codec, AbsurdCoordinatesBecomeMissingAndAreCounted) {
+  Frame frame = MakeFrame(5, 2, 5);
+  frame.observed = {1, 1, 1, 1, 1};
+  frame.position_mm[0] = 1e30;                               // far beyond float's usual range
+  frame.position_mm[4] = -2e6;                               // 2 km
+  frame.position_mm[8] = std::numeric_limits<float>::max();  // the largest float
+  frame.position_mm[9] = 1e6;                                // exactly the limit: kept
+  std::string bytes;
+  ASSERT_TRUE(EncodeFrame("s", 0, frame, 0, &bytes).ok());
+  const IngestFrame f = std::get<IngestFrame>(DecodeOk(bytes));
+  EXPECT_EQ(f.invalid_values, 3);
+  EXPECT_EQ(f.frame.observed, (std::vector<uint8_t>{0, 0, 0, 1, 1}));
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(f.frame.position_mm[i], 0.0) << i;
+  EXPECT_EQ(f.frame.position_mm[9], 1e6);
+  EXPECT_TRUE(SameBits(f.frame.position_mm[12], frame.position_mm[12]));
+
+  // The limit is a setting: a wider one keeps the 2 km value.
+  IngestLimits wide;
+  wide.max_abs_position_mm = 1e7;
+  auto decoded = DecodeIngest(bytes.data(), bytes.size(), wide);
+  ASSERT_TRUE(decoded.ok());
+  EXPECT_EQ(std::get<IngestFrame>(*decoded).invalid_values, 2);
+  EXPECT_EQ(std::get<IngestFrame>(*decoded).frame.observed[1], 1);
+}
+
 // ------------------------------------------------------------------ rejections
 
 TEST(CodecReject, EmptyBufferHasNoBody) {
@@ -705,6 +730,9 @@ TEST(IngestLimits, ValidateNamesTheBadField) {
   limits = {};
   limits.max_message_bytes = 0;
   EXPECT_NE(limits.Validate().message().find("max_message_bytes"), std::string::npos);
+  limits = {};
+  limits.max_abs_position_mm = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(limits.Validate().message().find("max_abs_position_mm"), std::string::npos);
 }
 
 // --------------------------------------------------------------- allocations

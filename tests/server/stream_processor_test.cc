@@ -3,8 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
+
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "streaming/session_timing.h"
 
@@ -303,6 +307,41 @@ TEST(StreamProcessor, CountsCaptureTimeGoingBackwards) {
   fx.processor.OnFrame(back, 0);
   EXPECT_EQ(fx.Reject("time_backwards"), 1u);
   EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0, 1}));
+}
+
+// Markers the decoder made missing (NaN, infinite, absurd) are counted per
+// stream, the frames still published, and the notice logged at most once per
+// log interval however many frames carry them.
+TEST(StreamProcessor, InvalidValuesAreCountedAndLoggedOncePerInterval) {
+  std::ostringstream log;
+  auto previous = spdlog::default_logger();
+  auto capture = std::make_shared<spdlog::logger>(
+      "capture", std::make_shared<spdlog::sinks::ostream_sink_mt>(log));
+  spdlog::set_default_logger(capture);
+  Fixture fx;  // log interval 1 s
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 1000; ++q) {
+    IngestedFrame f = MakeFrame(q);
+    f.frame.observed[1] = 0;  // what the decoder leaves for a NaN coordinate
+    f.frame.position_mm.segment<3>(3).setZero();
+    f.invalid_values = 1;
+    fx.processor.OnFrame(std::move(f), static_cast<int64_t>(q) * 1'000'000);  // 1 ms apart
+  }
+  IngestedFrame later = MakeFrame(1000);
+  later.invalid_values = 2;
+  fx.processor.OnFrame(std::move(later), 1'500'000'000);  // past the interval: logged again
+  spdlog::set_default_logger(previous);
+  const auto s = fx.metrics->Snapshot();
+  EXPECT_EQ(s.invalid_values, 1002u);
+  EXPECT_EQ(s.frames_in, 1001u);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), 1001u);  // causal: every frame out at once
+  const std::string text = log.str();
+  size_t lines = 0;
+  for (size_t at = text.find("(invalid_values)"); at != std::string::npos;
+       at = text.find("(invalid_values)", at + 1))
+    ++lines;
+  EXPECT_EQ(lines, 2u) << text;
+  EXPECT_NE(text.find("999 more frames since the last report"), std::string::npos) << text;
 }
 
 TEST(StreamProcessor, FullPublisherQueueIsCounted) {
