@@ -25,7 +25,9 @@ if(MEND_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(MEND_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  # Undefined behaviour aborts, so libFuzzer records it as a crash.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -51,6 +53,11 @@ add_subdirectory(server)
 if(MEND_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+# libFuzzer targets (tests/fuzz, docs/fuzzing.md): only in a MEND_FUZZ build,
+# independent of MEND_BUILD_TESTS (scripts/fuzz.sh builds them alone).
+if(MEND_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 include(GNUInstallDirs)

@@ -81,7 +81,10 @@ Result<streaming::Motion> ReadCsvFromString(std::string_view text, std::string_v
     }
     if (r == 0) {
       first_frame = frame;
-    } else if (frame != first_frame + static_cast<long long>(r)) {
+    } else if (frame < first_frame ||
+               static_cast<unsigned long long>(frame) - static_cast<unsigned long long>(first_frame) !=
+                   r) {
+      // (Unsigned difference: first_frame + r may not be representable.)
       return corrupt(line_no, "frame " + std::to_string(frame) + " follows frame " +
                                   std::to_string(first_frame + static_cast<long long>(r) - 1) +
                                   ": frames must be consecutive");
@@ -130,6 +133,11 @@ Result<streaming::Motion> ReadCsvFromString(std::string_view text, std::string_v
       }
     }
     motion.rate_hz = RoundSignificant(1.0 / period_s, 9);
+    if (!std::isfinite(motion.rate_hz) || motion.rate_hz <= 0) {
+      return corrupt(rows[1] + 1, "time step " + FormatExact(period_s) +
+                                      " s is too small: the frame rate would be " +
+                                      FormatExact(motion.rate_hz) + " Hz");
+    }
   }
   return motion;
 }

@@ -15,7 +15,8 @@
 // spaced grid; with fewer than 2 rows the rate is 0 (unknown). Errors
 // (Status naming the file and line): a header not of the shape above, a row
 // with a different number of cells, a non-numeric or infinite cell, frame
-// numbers that are not consecutive, an uneven or non-increasing time column.
+// numbers that are not consecutive, an uneven or non-increasing time column,
+// a time step so small that the rate is not a finite number.
 // The reader never reads past its input (a fuzzing target).
 //
 // Writing: numbers in the shortest form that reads back as the same double

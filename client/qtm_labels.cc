@@ -288,12 +288,20 @@ Result<QtmLabelList> ReadQtmLabelsFromString(std::string_view text, std::string_
   if (!trajectories) return corrupt(root, "no <Trajectories> in the label list");
 
   QtmLabelList list;
+  std::map<std::string, const XmlNode*> first_named;
   for (int c : trajectories->children) {
     const XmlNode& t = nodes[size_t(c)];
     if (t.name != "Trajectory") continue;
     const XmlNode* n = Child(nodes, t, "Name");
     const std::string_view label = n ? TrimWhitespace(n->text) : std::string_view();
     if (label.empty()) return corrupt(t, "<Trajectory> without a <Name>");
+    // A name given twice makes bones ambiguous (AttachSkeleton would map both
+    // ends of a bone between the two onto one marker).
+    if (auto [it, fresh] = first_named.emplace(std::string(label), &t); !fresh) {
+      return corrupt(t, "trajectory name '" + std::string(label) + "' appears twice (first at line " +
+                            std::to_string(LineAt(text, it->second->offset)) +
+                            "); names must be unique");
+    }
     list.labels.emplace_back(label);
   }
 
@@ -374,6 +382,12 @@ Result<int> AttachSkeleton(const QtmLabelList& list, streaming::Motion* motion) 
   for (const auto& b : list.bones) {
     auto a = lookup(b.a);
     auto c = lookup(b.b);
+    if (a && c && *a == *c) {
+      return Status::InvalidArgument("bone " + std::to_string(b.a) + "-" + std::to_string(b.b) +
+                                     " maps both ends onto motion marker '" +
+                                     motion->labels[size_t(*a)] +
+                                     "' (the label list names a marker twice)");
+    }
     if (a && c) skeleton.push_back(streaming::Bone{*a, *c, b.length_mm});
   }
   if (!missing.empty()) {

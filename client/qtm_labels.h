@@ -23,8 +23,9 @@
 // <?...?> and <!...> declarations, CDATA, the five predefined entities and
 // numeric character references), enough for QTM's files; it does not
 // validate against a DTD. Malformed XML (unclosed or mismatched tags, bad
-// attributes, unknown entities) and a document that is not a label list, or
-// bones outside the list, are Corrupt with the file name and line. Linear in
+// attributes, unknown entities), a document that is not a label list, a
+// trajectory name given twice, or bones outside the list or joining a marker
+// to itself, are Corrupt with the file name and line. Linear in
 // the text, no recursion (a fuzzing target).
 #ifndef MEND_CLIENT_QTM_LABELS_H_
 #define MEND_CLIENT_QTM_LABELS_H_
@@ -63,7 +64,8 @@ Result<QtmLabelList> ReadQtmLabelsFile(const std::string& path,
 // Sets motion->skeleton to the list's bones, matched by label name (the
 // motion's marker order may differ from the list's). Returns the number of
 // bones set. NotFound, naming the labels, if a bone's marker is not in the
-// motion; the motion is then unchanged.
+// motion; InvalidArgument if both ends of a bone are the same motion marker
+// (a list that names a marker twice); the motion is then unchanged.
 Result<int> AttachSkeleton(const QtmLabelList& list, streaming::Motion* motion);
 
 }  // namespace mend::client

@@ -149,6 +149,13 @@ Result<streaming::Motion> ReadTrcFromString(std::string_view text, std::string_v
         }
       }
       if (!present) continue;
+      for (int k = 0; k < 3; ++k) {
+        // A finite value in m or cm can overflow in mm.
+        if (!std::isfinite(xyz[k] * unit_factor)) {
+          return corrupt(line_no, "column " + std::to_string(2 + 3 * m + k + 1) +
+                                      " is too large to hold in millimetres");
+        }
+      }
       motion.observed(static_cast<int>(r), m) = true;
       for (int k = 0; k < 3; ++k) {
         motion.position_mm(static_cast<int>(r), 3 * m + k) = xyz[k] * unit_factor;

@@ -17,8 +17,9 @@
 //
 // Errors (Status naming the file and the line): a missing or malformed
 // header, NumMarkers disagreeing with the names line, a row with more cells
-// than markers, an unparsable or infinite number, fewer or more rows than
-// NumFrames, an unsupported unit. The reader never reads past its input and
+// than markers, an unparsable or infinite number (also one that becomes
+// infinite when converted to mm), fewer or more rows than NumFrames, an
+// unsupported unit. The reader never reads past its input and
 // allocates only in proportion to it (a fuzzing target).
 //
 // Writing: the shape above with Units mm and Frame# from 1, Time = (frame -

@@ -157,6 +157,29 @@ TEST(CsvReader, MalformedFilesAreClearErrors) {
   ExpectCsvError(head + "0,1,1,2,3\n1,0,1,2,3\n", "does not increase");
 }
 
+// Found by hand-checking the csv_reader fuzzer's invariants (inputs in
+// tests/fuzz/regressions/csv_reader/): a time step so small that 1 / step
+// overflows gave an infinite rate, and a first frame of LLONG_MAX overflowed
+// the consecutive-frame check (undefined behaviour).
+TEST(CsvReader, TinyTimeStepIsAnErrorNotAnInfiniteRate) {
+  const std::string head = "frame,time,A_x,A_y,A_z\n";
+  ExpectCsvError(head + "0,0,1,2,3\n1,5e-324,1,2,3\n", ":3: time step 5e-324 s is too small");
+  ExpectCsvError(head + "0,0,1,2,3\n1,1e-310,1,2,3\n2,2e-310,1,2,3\n", "too small");
+}
+
+TEST(CsvReader, FrameNumbersAtTheEndOfTheIntegerRangeDoNotOverflow) {
+  const std::string head = "frame,time,A_x,A_y,A_z\n";
+  ExpectCsvError(head + "9223372036854775807,0,1,2,3\n-9223372036854775808,1,1,2,3\n",
+                 "frames must be consecutive");
+  ExpectCsvError(head + "-9223372036854775808,0,1,2,3\n9223372036854775807,1,1,2,3\n",
+                 "frames must be consecutive");
+  auto m = ReadCsvFromString(head + "9223372036854775806,0,1,2,3\n9223372036854775807,0.01,1,2,3\n",
+                             "end.csv");
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->frame_count(), 2);
+  EXPECT_EQ(m->rate_hz, 100.0);
+}
+
 // Seeded byte mutations of a real CSV: every read returns ok or an error,
 // never reads outside its input (checked by the sanitizer build).
 TEST(CsvReader, SurvivesMutatedInput) {

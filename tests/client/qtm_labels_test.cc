@@ -102,6 +102,7 @@ TEST(QtmLabels, MalformedXmlIsAClearError) {
   const std::string open = "<QTM_Label_List_Ver_1.00><Trajectories>";
   const std::string close = "</Trajectories></QTM_Label_List_Ver_1.00>";
   const std::string one = "<Trajectory><Name>A</Name></Trajectory>";
+  const std::string two = "<Trajectory><Name>B</Name></Trajectory>";
   ExpectXmlError("", "empty file");
   ExpectXmlError(open + one, "is never closed");
   ExpectXmlError(open + "<Trajectory><Name>A</Trajectory>" + close, "does not match <Name>");
@@ -115,18 +116,53 @@ TEST(QtmLabels, MalformedXmlIsAClearError) {
   ExpectXmlError(open + close + "<second/>", "second root");
   ExpectXmlError(open + "<!-- never" + close, "comment is never closed");
   ExpectXmlError(open + "</x>", "does not match");
-  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + one +
+  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + two +
                      "</Trajectories><Bones><Bone><Index Low=\"1\" High=\"3\"/></Bone></Bones>"
                      "</QTM_Label_List_Ver_1.00>",
                  "outside the 2 trajectories");
-  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + one +
+  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + two +
                      "</Trajectories><Bones><Bone><Index Low=\"1\"/></Bone></Bones>"
                      "</QTM_Label_List_Ver_1.00>",
                  "integer Low and High");
-  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + one +
+  ExpectXmlError("<QTM_Label_List_Ver_1.00><Trajectories>" + one + two +
                      "</Trajectories><Bones><Bone><Index Low=\"1\" High=\"1\"/></Bone></Bones>"
                      "</QTM_Label_List_Ver_1.00>",
                  "to itself");
+}
+
+// Found by tests/fuzz/qtm_labels_reader_fuzzer: a list naming a marker twice
+// was read, and AttachSkeleton then mapped a bone between the two onto one
+// marker, a bone joining a marker to itself (which mendd rejects as
+// bad_skeleton). Input: tests/fuzz/regressions/qtm_labels_reader/.
+TEST(QtmLabels, TrajectoryNamedTwiceIsAnErrorNotASelfBone) {
+  auto list = ReadQtmLabelsFromString(
+      "<QTM_Label_List_Ver_1.00><Trajectories>\n"
+      "<Trajectory><Name>A</Name></Trajectory>\n"
+      "<Trajectory><Name>B</Name></Trajectory>\n"
+      "<Trajectory><Name> A </Name></Trajectory>\n"
+      "</Trajectories><Bones><Bone><Index Low=\"1\" High=\"3\"/></Bone></Bones>"
+      "</QTM_Label_List_Ver_1.00>\n",
+      "twice.xml");
+  ASSERT_FALSE(list.ok());
+  EXPECT_EQ(list.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(list.status().message().find("twice.xml:4: trajectory name 'A' appears twice "
+                                         "(first at line 2)"),
+            std::string::npos)
+      << list.status().message();
+}
+
+TEST(QtmLabels, AttachSkeletonRefusesABoneWhoseEndsAreOneMarker) {
+  QtmLabelList list;
+  list.labels = {"A", "B", "A"};
+  list.bones = {{0, 1, 0.0}, {0, 2, 0.0}};
+  streaming::Motion m;
+  m.Resize(1, 2);
+  m.labels = {"A", "B"};
+  auto bones = AttachSkeleton(list, &m);
+  ASSERT_FALSE(bones.ok());
+  EXPECT_EQ(bones.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(bones.status().message().find("'A'"), std::string::npos) << bones.status().message();
+  EXPECT_TRUE(m.skeleton.empty());
 }
 
 TEST(QtmLabels, ErrorsCarryTheLineNumber) {

@@ -129,6 +129,14 @@ TEST(TrcReader, MalformedFilesAreClearErrors) {
   ExpectTrcError(Replace(kOpenSimTrc, "2\t0.017", "x\t0.017"), "Frame# 'x'");
 }
 
+// Found by hand-checking the trc_reader fuzzer's invariants (input in
+// tests/fuzz/regressions/trc_reader/): a finite value in metres times 1000
+// overflowed to an infinite position in millimetres.
+TEST(TrcReader, ValueThatOverflowsInMillimetresIsAnError) {
+  ExpectTrcError(Replace(kOpenSimTrc, "-2.25\t1.125", "-2.25\t1e307"),
+                 ":8: column 8 is too large to hold in millimetres");
+}
+
 // NumFrames guards against truncation: cutting the text anywhere before the
 // last row starts (or right after its frame number) is an error. A cut inside
 // the last row's numbers is indistinguishable from a shorter number.
