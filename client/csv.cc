@@ -84,9 +84,10 @@ Result<streaming::Motion> ReadCsvFromString(std::string_view text, std::string_v
     } else if (frame < first_frame ||
                static_cast<unsigned long long>(frame) - static_cast<unsigned long long>(first_frame) !=
                    r) {
-      // (Unsigned difference: first_frame + r may not be representable.)
+      // first_frame + r may not be representable (hence the unsigned
+      // difference); first_frame + (r - 1), the previous row's frame, is.
       return corrupt(line_no, "frame " + std::to_string(frame) + " follows frame " +
-                                  std::to_string(first_frame + static_cast<long long>(r) - 1) +
+                                  std::to_string(first_frame + static_cast<long long>(r - 1)) +
                                   ": frames must be consecutive");
     }
     if (!ParseDoubleCell(cells[1], &times[r]) || !std::isfinite(times[r])) {

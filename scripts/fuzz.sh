@@ -106,7 +106,7 @@ for entry in "${TARGETS[@]}"; do
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   cov=$(grep -oE 'cov: [0-9]+' "$log" | tail -1 | cut -d' ' -f2 || true)
   inputs=$(find "$corpus" -type f | wc -l)
-  kbytes=$(du -sk "$corpus" | cut -f1)
+  kbytes=$(find "$corpus" -type f -printf '%s\n' | awk '{ s += $1 } END { printf "%d", s / 1024 }')
   line="fuzz: $name: ${SECONDS_PER_TARGET} s, ${execs:-0} executions, coverage ${cov:-0}, corpus $inputs inputs (${kbytes} KB), crashes $new"
   echo "$line"
   summary+=("$line")

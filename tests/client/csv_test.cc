@@ -170,7 +170,7 @@ TEST(CsvReader, TinyTimeStepIsAnErrorNotAnInfiniteRate) {
 TEST(CsvReader, FrameNumbersAtTheEndOfTheIntegerRangeDoNotOverflow) {
   const std::string head = "frame,time,A_x,A_y,A_z\n";
   ExpectCsvError(head + "9223372036854775807,0,1,2,3\n-9223372036854775808,1,1,2,3\n",
-                 "frames must be consecutive");
+                 "frame -9223372036854775808 follows frame 9223372036854775807");
   ExpectCsvError(head + "-9223372036854775808,0,1,2,3\n9223372036854775807,1,1,2,3\n",
                  "frames must be consecutive");
   auto m = ReadCsvFromString(head + "9223372036854775806,0,1,2,3\n9223372036854775807,0.01,1,2,3\n",
