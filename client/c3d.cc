@@ -389,19 +389,8 @@ Result<Layout> ParseLayout(std::span<const uint8_t> bytes, std::string_view name
   layout.position_factor =
       (info.float_data ? 1.0 : std::abs(info.point_scale)) * layout.unit_factor;
 
-  // Labels: LABELS holds the first 255, LABELS2, LABELS3 ... the rest.
-  for (int chunk = 1; chunk <= kMaxLabelChunks; ++chunk) {
-    const std::string pname = chunk == 1 ? "LABELS" : "LABELS" + std::to_string(chunk);
-    auto labels = find("POINT", pname);
-    if (!labels) break;
-    for (auto& s : labels->Strings()) layout.labels.push_back(TrimLabel(std::move(s)));
-  }
-  layout.labels.resize(std::min<size_t>(layout.labels.size(), size_t(info.point_count)));
-  while (int(layout.labels.size()) < info.point_count) layout.labels.emplace_back();
-  for (size_t i = 0; i < layout.labels.size(); ++i) {
-    if (layout.labels[i].empty()) layout.labels[i] = "P" + std::to_string(i + 1);
-  }
-
+  // The data size first: a header promising more points than the file
+  // holds must not cost a label per promised point.
   const size_t word = info.float_data ? 4 : 2;
   layout.frame_bytes =
       (size_t(info.point_count) * 4 + size_t(info.analog_words_per_frame)) * word;
@@ -416,6 +405,19 @@ Result<Layout> ParseLayout(std::span<const uint8_t> bytes, std::string_view name
                    " need " + std::to_string(needed) + " bytes from block " +
                    std::to_string(info.data_start_block) + " but the file has " +
                    std::to_string(available));
+  }
+
+  // Labels: LABELS holds the first 255, LABELS2, LABELS3 ... the rest.
+  for (int chunk = 1; chunk <= kMaxLabelChunks; ++chunk) {
+    const std::string pname = chunk == 1 ? "LABELS" : "LABELS" + std::to_string(chunk);
+    auto labels = find("POINT", pname);
+    if (!labels) break;
+    for (auto& s : labels->Strings()) layout.labels.push_back(TrimLabel(std::move(s)));
+  }
+  layout.labels.resize(std::min<size_t>(layout.labels.size(), size_t(info.point_count)));
+  while (int(layout.labels.size()) < info.point_count) layout.labels.emplace_back();
+  for (size_t i = 0; i < layout.labels.size(); ++i) {
+    if (layout.labels[i].empty()) layout.labels[i] = "P" + std::to_string(i + 1);
   }
   return layout;
 }
