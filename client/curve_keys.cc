@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <fstream>
 
 #include <zmq.h>
 
@@ -49,6 +50,38 @@ Result<CurveKeyPair> GenerateCurveKeyPair() {
                                zmq_strerror(errno) + " (libzmq built without CURVE?)");
   }
   return CurveKeyPair{public_key, secret_key};
+}
+
+Result<std::string> ReadCurveKeyFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Status::NotFound("cannot open key file '" + path + "'");
+  std::string line;
+  while (std::getline(in, line)) {
+    const size_t b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    const std::string t = line.substr(b);
+    if (t == "#" || t.rfind("# ", 0) == 0) continue;
+    const std::string key = t.substr(0, t.find_first_of(" \t\r"));
+    if (!IsZ85(key))
+      return Status::InvalidArgument("key file '" + path + "': not a 40-character Z85 key");
+    return key;
+  }
+  return Status::InvalidArgument("key file '" + path + "' holds no key");
+}
+
+Result<CurveKeys> LoadCurveKeys(const std::string& server_public_key_file,
+                                const std::string& client_key_base) {
+  CurveKeys keys;
+  auto server = ReadCurveKeyFile(server_public_key_file);
+  if (!server.ok()) return server.status();
+  auto pub = ReadCurveKeyFile(client_key_base + ".pub");
+  if (!pub.ok()) return pub.status();
+  auto sec = ReadCurveKeyFile(client_key_base + ".key");
+  if (!sec.ok()) return sec.status();
+  keys.server_public_key = *server;
+  keys.client_public_key = *pub;
+  keys.client_secret_key = *sec;
+  return keys;
 }
 
 }  // namespace mend::client

@@ -37,6 +37,16 @@ struct CurveKeyPair {
 // A fresh key pair. Unavailable if libzmq was built without CURVE support.
 Result<CurveKeyPair> GenerateCurveKeyPair();
 
+// Reads a key file as `mend keygen` writes it (OUT.pub or OUT.key): the first
+// line that is neither empty nor a "# " comment, a 40-character Z85 key.
+// NotFound for a missing file, InvalidArgument naming the file otherwise.
+Result<std::string> ReadCurveKeyFile(const std::string& path);
+
+// The keys of a client of a CURVE mendd: the daemon's public key file and
+// this client's key pair OUT (OUT.pub, OUT.key, from `mend keygen OUT`).
+Result<CurveKeys> LoadCurveKeys(const std::string& server_public_key_file,
+                                const std::string& client_key_base);
+
 }  // namespace mend::client
 
 #endif  // MEND_CLIENT_CURVE_KEYS_H_

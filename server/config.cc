@@ -126,6 +126,18 @@ const std::vector<Setting>& Settings() {
                  &DaemonConfig::solve_threads),
       IntSetting("frame-threads-nice", "nice value of the per-frame threads (negative needs root)",
                  &DaemonConfig::frame_threads_nice),
+      StringSetting("curve-secret-key",
+                    "CURVE on every socket: this daemon's secret key file (mode 0600; mend keygen)",
+                    &DaemonConfig::curve_secret_key_file),
+      StringSetting("curve-clients",
+                    "CURVE: allowed client public keys, a file (one per line) or a directory of *.pub",
+                    &DaemonConfig::curve_clients),
+      StringSetting("control-admin-keys",
+                    "CURVE: control clients (file or directory of *.pub) that may reset streams",
+                    &DaemonConfig::control_admin_keys),
+      StringSetting("control-allow-reset",
+                    "who may reset streams: auto (CURVE: admin keys; plain: loopback only), yes, no",
+                    &DaemonConfig::control_allow_reset),
       StringSetting("log-level", "trace, debug, info, warn, error, off", &DaemonConfig::log_level),
       IntSetting("log-interval-ms", "a reject cause is logged at most once per interval",
                  &DaemonConfig::log_interval_ms),
@@ -209,6 +221,24 @@ Status DaemonConfig::Validate() const {
   if (frame_threads_nice < -20 || frame_threads_nice > 19)
     return Status::InvalidArgument("frame-threads-nice: must be in [-20, 19] (got " +
                                    std::to_string(frame_threads_nice) + ")");
+  if (curve_enabled() && curve_clients.empty())
+    return Status::InvalidArgument(
+        "curve-clients: required with curve-secret-key (the client public keys to accept)");
+  if (!curve_enabled() && !curve_clients.empty())
+    return Status::InvalidArgument("curve-clients: needs curve-secret-key (the daemon's own key)");
+  if (!curve_enabled() && !control_admin_keys.empty())
+    return Status::InvalidArgument(
+        "control-admin-keys: needs curve-secret-key (admins are told apart by their CURVE key)");
+  if (curve_enabled()) {
+    for (const std::string* e : {&ingest_endpoint, &publish_endpoint, &control_endpoint})
+      if (e->rfind("inproc://", 0) == 0)
+        return Status::InvalidArgument("curve-secret-key: '" + *e +
+                                       "' is inproc://, which has no CURVE security; use tcp:// or "
+                                       "ipc://");
+  }
+  if (control_allow_reset != "auto" && control_allow_reset != "yes" && control_allow_reset != "no")
+    return Status::InvalidArgument("control-allow-reset: '" + control_allow_reset +
+                                   "' is not auto, yes or no");
   static const char* kLevels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   bool level_ok = false;
   for (const char* l : kLevels) level_ok = level_ok || log_level == l;

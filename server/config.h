@@ -77,6 +77,24 @@ struct DaemonConfig {
   // need CAP_SYS_NICE or root; if refused mendd warns and goes on.
   int frame_threads_nice = 0;
 
+  // Security (docs/daemon.md, "Security"). With curve_secret_key_file set,
+  // every socket (ingest, publish, control) is a CURVE server: traffic is
+  // encrypted and only clients whose public key is in curve_clients (or, on
+  // control, control_admin_keys) complete the handshake. Key files: see
+  // server/curve_key_file.h (`mend keygen` writes them); the secret key file
+  // must not be accessible by group or others. Both or neither must be set.
+  std::string curve_secret_key_file;  // this daemon's secret key (OUT.key)
+  std::string curve_clients;          // allowlist: a key file or a directory of *.pub
+  std::string control_admin_keys;     // control clients that may reset streams (CURVE only)
+  // Who may send state-changing control requests (reset a stream); status is
+  // read-only and always answered. "auto" (default): with CURVE the admin
+  // keys only; without CURVE anyone if the control endpoint is loopback
+  // (tcp://127.x, localhost, [::1]) or ipc:// / inproc://, nobody otherwise.
+  // "yes": every client that can connect. "no": nobody.
+  std::string control_allow_reset = "auto";
+
+  bool curve_enabled() const { return !curve_secret_key_file.empty(); }
+
   // Logging.
   std::string log_level = "info";  // trace, debug, info, warn, error, off
   int64_t log_interval_ms = 10000; // a reject cause is logged at most once per interval per stream

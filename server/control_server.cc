@@ -48,13 +48,21 @@ void ControlServer::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-mend::v1::ControlReply ControlServer::Handle(const void* data, size_t size) {
+mend::v1::ControlReply ControlServer::Handle(const void* data, size_t size,
+                                             const std::string& user_id) {
   mend::v1::ControlReply reply;
   auto request = proto::DecodeControlRequest(data, size);
   if (!request.ok()) {
     reply.set_ok(false);
     reply.set_error(request.status().ToString());
     return reply;
+  }
+  if (handlers_.authorize) {
+    if (Status s = handlers_.authorize(*request, user_id); !s.ok()) {
+      reply.set_ok(false);
+      reply.set_error(s.ToString());
+      return reply;
+    }
   }
   switch (request->body_case()) {
     case mend::v1::ControlRequest::kStatus: {
@@ -107,7 +115,9 @@ void ControlServer::Loop() {
         reply.set_ok(false);
         reply.set_error("invalid argument: a control request is one message part");
       } else {
-        reply = Handle(request.data(), request.size());
+        // Set by the ZAP handler (server/zap_handler.h); absent on plain sockets.
+        const char* user_id = zmq_msg_gets(request.handle(), "User-Id");
+        reply = Handle(request.data(), request.size(), user_id ? std::string(user_id) : std::string());
       }
       if (Status s = proto::EncodeControlReply(reply, &out); !s.ok()) {
         mend::v1::ControlReply failure;

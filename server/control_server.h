@@ -2,7 +2,8 @@
 // request gets exactly one reply (REP requires it): StatusRequest -> the
 // daemon's statistics, ResetStreamRequest -> the stream flushed and its model
 // restarted; bytes that do not decode, or a request for an unknown stream,
-// get ok = false and an error message.
+// get ok = false and an error message; so does a request Handlers::authorize
+// refuses (e.g. a reset from a client that is not an admin).
 //
 // Thread safety: the handlers run on the control thread; they must be safe to
 // call concurrently with the rest of the daemon.
@@ -31,6 +32,12 @@ class ControlServer {
     std::function<Status(const std::string& stream_id, mend::v1::StatusReply*)> status;
     // Resets a stream; returns frames flushed. NotFound for an unknown stream.
     std::function<Result<uint64_t>(const std::string& stream_id)> reset;
+    // Optional access check, asked before every decoded request. `user_id`
+    // is the connection's ZAP User-Id (with CURVE: the client's public key,
+    // Z85), "" on a plain socket. A non-OK status is the reply's error and
+    // the request is not run.
+    std::function<Status(const mend::v1::ControlRequest& request, const std::string& user_id)>
+        authorize;
   };
 
   // Takes a bound REP socket.
@@ -46,7 +53,7 @@ class ControlServer {
 
  private:
   void Loop();
-  mend::v1::ControlReply Handle(const void* data, size_t size);
+  mend::v1::ControlReply Handle(const void* data, size_t size, const std::string& user_id);
 
   zmq::socket_t socket_;
   Handlers handlers_;

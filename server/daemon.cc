@@ -13,6 +13,7 @@
 
 #include "proto/codec.h"
 #include "server/clock.h"
+#include "server/curve_key_file.h"
 #include "server/thread_priority.h"
 
 namespace mend::server {
@@ -33,6 +34,12 @@ bool IsNonLoopbackTcp(const std::string& endpoint) {
   if (colon != std::string::npos) host.resize(colon);
   return !(host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
            host.compare(0, 4, "127.") == 0);
+}
+
+// A control endpoint only this host can reach: loopback TCP, ipc or inproc.
+bool IsLocalOnly(const std::string& endpoint) {
+  if (endpoint.rfind("ipc://", 0) == 0 || endpoint.rfind("inproc://", 0) == 0) return true;
+  return endpoint.rfind("tcp://", 0) == 0 && !IsNonLoopbackTcp(endpoint);
 }
 
 Status Bind(zmq::socket_t& socket, const char* what, const std::string& endpoint,
@@ -98,7 +105,10 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     auto self = shared_from_this();
     boost::asio::post(strand, [self, fn = std::forward<F>(fn)]() mutable {
       self->queued.fetch_sub(1, std::memory_order_relaxed);
+      self->busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
       fn(*self->processor);
+      self->busy_since_ns.store(0, std::memory_order_relaxed);
+      self->taken.fetch_add(1, std::memory_order_relaxed);
     });
     return true;
   }
@@ -109,6 +119,8 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   std::shared_ptr<StreamMetrics> metrics;
   std::unique_ptr<StreamProcessor> processor;  // used on `strand` only
   std::atomic<int> queued{0};
+  std::atomic<uint64_t> taken{0};         // messages its worker has finished (progress)
+  std::atomic<int64_t> busy_since_ns{0};  // start of the message its worker runs now; 0 = none
   bool stalled = false;  // ingest thread only: its last wait for room timed out
 };
 
@@ -122,10 +134,34 @@ bool Daemon::PostOrWait(StreamEntry& entry, F&& task) {
   // Post() moves the task only when it succeeds, so it can be retried.
   if (entry.Post(limit, std::move(task))) return true;
   if (entry.stalled || config_.overload_wait_ms == 0) return false;
-  const int64_t deadline = SteadyNowNs() + config_.overload_wait_ms * 1'000'000;
-  while (SteadyNowNs() < deadline && !stop_ingest_.load(std::memory_order_relaxed)) {
+  // Stalled means stuck, not merely full: the stream's worker has been inside
+  // one message for overload_wait_ms, or no worker finished anything for that
+  // long. A stream whose queue is full while the workers run other streams
+  // (a strand runs its whole queue per turn, so with more streams than
+  // workers a turn can take longer than the wait) is only waiting for its
+  // turn, and must lose nothing: the producers are held back meanwhile.
+  const int64_t wait_ns = config_.overload_wait_ms * 1'000'000;
+  auto all_progress = [this] {
+    uint64_t sum = 0;
+    std::lock_guard lock(streams_mu_);
+    for (const auto& [id, e] : streams_) sum += e->taken.load(std::memory_order_relaxed);
+    return sum;
+  };
+  uint64_t progress = all_progress();
+  int64_t progress_ns = SteadyNowNs();
+  for (int spin = 1; !stop_ingest_.load(std::memory_order_relaxed); ++spin) {
     std::this_thread::sleep_for(std::chrono::microseconds(50));
     if (entry.Post(limit, std::move(task))) return true;
+    const int64_t now = SteadyNowNs();
+    const int64_t busy_since = entry.busy_since_ns.load(std::memory_order_relaxed);
+    if (busy_since != 0 && now - busy_since >= wait_ns) break;  // its worker is stuck in it
+    if (spin % 20 == 0) {  // about every millisecond
+      if (const uint64_t p = all_progress(); p != progress) {
+        progress = p;
+        progress_ns = now;
+      }
+    }
+    if (now - progress_ns >= wait_ns) break;  // every worker is stuck
   }
   entry.stalled = true;
   spdlog::warn("stream '{}': worker stalled ({} messages queued for {} ms); rejecting its messages "
@@ -142,6 +178,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
       workers_(static_cast<size_t>(std::max(1, config_.worker_threads))),
       solvers_(static_cast<size_t>(std::max(1, config_.solve_threads))),
       global_log_limiter_(config_.log_interval_ms * 1'000'000) {
+  control_log_limiter_ = RateLimiter(config_.log_interval_ms * 1'000'000);
   processor_options_.reorder_frames = config_.reorder_frames;
   processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
@@ -201,12 +238,13 @@ Status Daemon::Start() {
   } catch (const zmq::error_t& e) {
     return Status::Unavailable(std::string("cannot create sockets: ") + e.what());
   }
+  if (Status s = SetUpSecurity(publish, control); !s.ok()) return s;
   if (Status s = Bind(ingest_, "ingest", config_.ingest_endpoint, &bound_ingest_); !s.ok()) return s;
   if (Status s = Bind(publish, "publish", config_.publish_endpoint, &bound_publish_); !s.ok()) return s;
   if (Status s = Bind(control, "control", config_.control_endpoint, &bound_control_); !s.ok()) return s;
   for (const std::string* e : {&config_.ingest_endpoint, &config_.publish_endpoint,
                                &config_.control_endpoint}) {
-    if (IsNonLoopbackTcp(*e))
+    if (!config_.curve_enabled() && IsNonLoopbackTcp(*e))
       spdlog::warn("'{}' is not a loopback address and the socket has no CURVE security: anyone "
                    "who can reach it can send or read frames",
                    *e);
@@ -220,6 +258,9 @@ Status Daemon::Start() {
     return BuildStatus(id, reply);
   };
   handlers.reset = [this](const std::string& id) { return ResetStream(id); };
+  handlers.authorize = [this](const mend::v1::ControlRequest& request, const std::string& user_id) {
+    return AuthorizeControl(request, user_id);
+  };
   control_ = std::make_unique<ControlServer>(std::move(control), std::move(handlers));
   control_->Start();
   ingest_thread_ = std::thread([this] { IngestLoop(); });
@@ -233,7 +274,89 @@ Status Daemon::Start() {
                config_.idle_timeout_ms,
                config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
                config_.solve_threads, config_.frame_threads_nice);
+  if (config_.curve_enabled()) {
+    spdlog::info("security: CURVE on every socket (server public key {}), {} client keys, {} admin "
+                 "keys; resets: {}",
+                 curve_public_key_, curve_clients_, curve_admins_,
+                 reset_access_ == ResetAccess::kEveryone ? "any allowed client"
+                 : reset_access_ == ResetAccess::kAdmins ? "admin keys only"
+                                                          : "refused");
+  } else {
+    spdlog::info("security: plain sockets (no CURVE); resets: {}",
+                 reset_access_ == ResetAccess::kEveryone ? "allowed" : "refused");
+  }
   return Status::Ok();
+}
+
+Status Daemon::SetUpSecurity(zmq::socket_t& publish, zmq::socket_t& control) {
+  const std::string& allow = config_.control_allow_reset;
+  if (!config_.curve_enabled()) {
+    reset_access_ = allow == "yes" || (allow == "auto" && IsLocalOnly(config_.control_endpoint))
+                        ? ResetAccess::kEveryone
+                        : ResetAccess::kNobody;
+    return Status::Ok();
+  }
+  auto keys = LoadCurveSecurity(config_);
+  if (!keys.ok()) return keys.status();
+  admin_keys_ = keys->admins;
+  curve_public_key_ = keys->server.public_key;
+  curve_clients_ = keys->clients.size();
+  curve_admins_ = keys->admins.size();
+  reset_access_ = allow == "yes"    ? ResetAccess::kEveryone
+                  : allow == "auto" ? ResetAccess::kAdmins
+                                    : ResetAccess::kNobody;
+  ZapHandler::Options zap;
+  zap.log_interval_ns = config_.log_interval_ms * 1'000'000;
+  zap.allowed["ingest"] = keys->clients;
+  zap.allowed["publish"] = keys->clients;
+  zap.allowed["control"] = keys->clients;
+  zap.allowed["control"].insert(keys->admins.begin(), keys->admins.end());
+  zap_ = std::make_unique<ZapHandler>(context_, std::move(zap));
+  std::pair<zmq::socket_t*, const char*> sockets[] = {
+      {&ingest_, "ingest"}, {&publish, "publish"}, {&control, "control"}};
+  try {
+    for (auto& [socket, domain] : sockets) {
+      socket->set(zmq::sockopt::curve_server, true);
+      socket->set(zmq::sockopt::curve_secretkey, keys->server.secret_key);
+      socket->set(zmq::sockopt::zap_domain, domain);
+    }
+  } catch (const zmq::error_t& e) {
+    return Status::Unavailable(std::string("cannot make the sockets CURVE servers: ") + e.what());
+  }
+  for (auto& [socket, domain] : sockets)
+    if (Status s = zap_->Monitor(*socket, domain); !s.ok()) return s;
+  // Before any bind: libzmq lets every CURVE client in while no handler is bound.
+  return zap_->Start();
+}
+
+Status Daemon::AuthorizeControl(const mend::v1::ControlRequest& request, const std::string& user_id) {
+  if (request.body_case() != mend::v1::ControlRequest::kReset) return Status::Ok();  // read-only
+  bool allowed = false;
+  std::string why;
+  switch (reset_access_) {
+    case ResetAccess::kEveryone: allowed = true; break;
+    case ResetAccess::kAdmins:
+      allowed = admin_keys_.count(user_id) > 0;
+      why = admin_keys_.empty() ? "no admin key is configured (control-admin-keys)"
+                                : "this client's key is not an admin key (control-admin-keys)";
+      break;
+    case ResetAccess::kNobody:
+      why = config_.control_allow_reset == "no"
+                ? "control-allow-reset is no"
+                : "the control endpoint is not loopback and has no CURVE (control-allow-reset)";
+      break;
+  }
+  if (allowed) return Status::Ok();
+  {
+    std::lock_guard lock(global_mu_);
+    ++global_rejects_["reset_refused"];
+  }
+  uint64_t suppressed = 0;
+  if (control_log_limiter_.Allow("reset_refused", SteadyNowNs(), &suppressed))
+    spdlog::warn("control: refused a reset of stream '{}'{}: {}{}", request.reset().stream_id(),
+                 user_id.empty() ? std::string() : " from client key " + user_id, why,
+                 suppressed ? fmt::format(" ({} more since the last report)", suppressed) : "");
+  return Status::FailedPrecondition("permission denied: resetting a stream is refused: " + why);
 }
 
 Status Daemon::Run(bool handle_signals, const std::function<void()>& on_ready) {
@@ -529,6 +652,8 @@ void Daemon::Drain() {
   }
   control_.reset();
   publisher_.reset();  // closes PUB; lingers so subscribers get the tail
+  // Only now: a CURVE socket without a ZAP handler would let every client in.
+  if (zap_) zap_->Stop();
 }
 
 Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* reply) {
@@ -548,8 +673,19 @@ Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* 
   reply->set_messages_in(messages_in_.load());
   reply->set_frames_dropped_slow_subscribers(0);  // ZeroMQ PUB drops without telling (publisher.h)
   for (auto& e : entries) ToWire(e->metrics->Snapshot(), reply->add_streams());
-  std::lock_guard lock(global_mu_);
-  for (const auto& [cause, count] : global_rejects_) {
+  std::map<std::string, uint64_t> rejects;
+  {
+    std::lock_guard lock(global_mu_);
+    rejects = global_rejects_;
+  }
+  if (zap_) {
+    for (const std::string& domain : zap_->domains()) {
+      const ZapHandler::Counts c = zap_->counts(domain);
+      if (c.refused) rejects["handshake_refused_" + domain] = c.refused;
+      if (c.failed) rejects["handshake_failed_" + domain] = c.failed;
+    }
+  }
+  for (const auto& [cause, count] : rejects) {
     auto* r = reply->add_rejects();
     r->set_cause(cause);
     r->set_count(count);

@@ -14,6 +14,8 @@
 //                   window solves; results are adopted back on the strand
 //   publisher       the only user of the PUB socket (publisher.h)
 //   control thread  the REP socket (control_server.h)
+//   ZAP thread      with CURVE only: accepts allowlisted client keys
+//                   (zap_handler.h); one request per handshake, never per frame
 //   Run()'s caller  the io_context: signals and the idle sweep
 //
 // Bounded everywhere: ingest RCVHWM, a per-stream queue of messages waiting
@@ -37,6 +39,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -50,6 +53,7 @@
 #include "server/control_server.h"
 #include "server/publisher.h"
 #include "server/stream_processor.h"
+#include "server/zap_handler.h"
 #include "streaming/status.h"
 
 namespace mend::server {
@@ -64,7 +68,9 @@ class Daemon {
   Daemon& operator=(const Daemon&) = delete;
 
   // Binds the three endpoints and starts the threads. Unavailable naming the
-  // endpoint when one cannot be bound. Endpoints with port `*` get a free
+  // endpoint when one cannot be bound; InvalidArgument or NotFound for a bad
+  // configuration (Validate, or a CURVE key file that is missing, malformed
+  // or readable by others). Endpoints with port `*` get a free
   // port; bound_*() tell which.
   Status Start();
   // Runs until SIGINT/SIGTERM (when handle_signals) or RequestStop(), then
@@ -97,6 +103,11 @@ class Daemon {
   // Applies frame_threads_nice to the calling thread (warns once if refused).
   void RaiseFrameThread(const char* which);
   void Drain();
+  // With CURVE: loads the keys, makes the three sockets CURVE servers and
+  // starts the ZAP handler (before any bind). Decides who may reset.
+  Status SetUpSecurity(zmq::socket_t& publish, zmq::socket_t& control);
+  // Handlers::authorize of the control socket: resets per reset_access_.
+  Status AuthorizeControl(const mend::v1::ControlRequest& request, const std::string& user_id);
   Status BuildStatus(const std::string& stream_id, mend::v1::StatusReply* reply);
   Result<uint64_t> ResetStream(const std::string& stream_id);
 
@@ -109,6 +120,14 @@ class Daemon {
   zmq::socket_t ingest_;
   std::unique_ptr<Publisher> publisher_;
   std::unique_ptr<ControlServer> control_;
+  std::unique_ptr<ZapHandler> zap_;  // CURVE only; stopped after the sockets close
+
+  enum class ResetAccess { kEveryone, kAdmins, kNobody };
+  ResetAccess reset_access_ = ResetAccess::kNobody;
+  std::set<std::string> admin_keys_;  // Z85 client keys that may reset
+  std::string curve_public_key_;
+  size_t curve_clients_ = 0, curve_admins_ = 0;
+  RateLimiter control_log_limiter_{10'000'000'000};  // control thread only
   std::string bound_ingest_, bound_publish_, bound_control_;
 
   boost::asio::io_context io_;

@@ -75,10 +75,12 @@ Status WriteStates(const std::string& path, const std::vector<std::string>& labe
 int RunRecord(const Args& args) {
   if (args.Has("help")) {
     std::fputs(kUsage, stdout);
+    std::fputs(kCurveFlagsUsage, stdout);
     return 0;
   }
   const auto unknown =
-      args.Unknown({"from", "stream", "out", "states", "timeout-ms", "truth", "json", "quiet"});
+      args.Unknown({"from", "stream", "out", "states", "timeout-ms", "truth", "json", "quiet",
+                    "curve-server-key", "curve-key"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   if (!args.positional().empty()) return Fail(std::string("unexpected argument\n\n") + kUsage, 2);
   const auto from = args.Get("from");
@@ -94,7 +96,11 @@ int RunRecord(const Args& args) {
   const bool quiet = args.Has("quiet");
 
   std::string stream_id = args.GetOr("stream", "");
-  auto sub = client::Subscriber::Connect(*from, stream_id);
+  auto curve = CurveKeysFromArgs(args);
+  if (!curve.ok()) return Fail(curve.status().ToString(), 2);
+  client::SubscriberOptions sub_options;
+  sub_options.curve = *curve;
+  auto sub = client::Subscriber::Connect(*from, stream_id, sub_options);
   if (!sub.ok()) return Fail(sub.status().ToString());
 
   std::vector<std::string> labels;

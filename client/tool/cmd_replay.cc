@@ -42,10 +42,12 @@ int Fail(const std::string& message, int code = 1) {
 int RunReplay(const Args& args) {
   if (args.Has("help")) {
     std::fputs(kUsage, stdout);
+    std::fputs(kCurveFlagsUsage, stdout);
     return 0;
   }
   const auto unknown = args.Unknown({"to", "stream", "speed", "loop", "occlude", "seed", "epoch",
-                                     "describe-every-ms", "keep-unlabelled", "quiet"});
+                                     "describe-every-ms", "keep-unlabelled", "quiet",
+                                     "curve-server-key", "curve-key"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   if (args.positional().size() != 1) return Fail(std::string("expected one FILE\n\n") + kUsage, 2);
   const auto to = args.Get("to");
@@ -93,6 +95,9 @@ int RunReplay(const Args& args) {
   // At full speed the last frames may still be queued when we are done: give
   // mendd time to take them (a dead daemon costs at most this at exit).
   producer_options.linger_ms = 10000;
+  auto curve = CurveKeysFromArgs(args);
+  if (!curve.ok()) return Fail(curve.status().ToString(), 2);
+  producer_options.curve = *curve;
   auto producer = client::Producer::Connect(*to, producer_options);
   if (!producer.ok()) return Fail(producer.status().ToString());
 

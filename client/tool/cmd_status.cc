@@ -50,9 +50,11 @@ std::string LatencyJson(const mend::v1::LatencySummary& l) {
 int RunStatus(const Args& args) {
   if (args.Has("help")) {
     std::fputs(kUsage, stdout);
+    std::fputs(kCurveFlagsUsage, stdout);
     return 0;
   }
-  const auto unknown = args.Unknown({"control", "stream", "timeout-ms", "json"});
+  const auto unknown =
+      args.Unknown({"control", "stream", "timeout-ms", "json", "curve-server-key", "curve-key"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   const auto endpoint = args.Get("control");
   if (!endpoint || endpoint->empty()) return Fail("--control ENDPOINT is required", 2);
@@ -62,6 +64,9 @@ int RunStatus(const Args& args) {
   if (timeout_ms <= 0) return Fail("--timeout-ms must be > 0", 2);
   client::ControlClientOptions options;
   options.timeout = std::chrono::milliseconds(timeout_ms);
+  auto curve = CurveKeysFromArgs(args);
+  if (!curve.ok()) return Fail(curve.status().ToString(), 2);
+  options.curve = *curve;
   auto control = client::ControlClient::Connect(*endpoint, options);
   if (!control.ok()) return Fail(control.status().ToString());
   auto status = control->Status(args.GetOr("stream", ""));

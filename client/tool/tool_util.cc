@@ -18,6 +18,15 @@
 
 namespace mend::tool {
 
+Result<client::CurveKeys> CurveKeysFromArgs(const Args& args) {
+  const std::string server = args.GetOr("curve-server-key", "");
+  const std::string base = args.GetOr("curve-key", "");
+  if (server.empty() && base.empty()) return client::CurveKeys{};
+  if (server.empty() || base.empty())
+    return Status::InvalidArgument("--curve-server-key and --curve-key go together");
+  return client::LoadCurveKeys(server, base);
+}
+
 std::string JsonString(const std::string& s) {
   std::string out = "\"";
   for (unsigned char c : s) {

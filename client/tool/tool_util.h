@@ -13,10 +13,22 @@
 #include <string>
 #include <vector>
 
+#include "client/curve_keys.h"
+#include "client/tool/command.h"
 #include "streaming/motion.h"
 #include "streaming/status.h"
 
 namespace mend::tool {
+
+// The CURVE flags of the daemon-facing commands (status, replay, record):
+// --curve-server-key FILE (mendd's public key file) and --curve-key BASE (this
+// client's pair BASE.pub/BASE.key from `mend keygen BASE`), both or neither.
+// Empty keys when neither is given; InvalidArgument or NotFound otherwise.
+inline constexpr const char* kCurveFlagsUsage =
+    "  --curve-server-key F   mendd's public key file (mendd.pub): connect with CURVE\n"
+    "  --curve-key BASE       with --curve-server-key: this client's key pair BASE.pub and\n"
+    "                         BASE.key (from `mend keygen BASE`)\n";
+Result<client::CurveKeys> CurveKeysFromArgs(const Args& args);
 
 std::string JsonString(const std::string& s);
 std::string JsonNumber(double v);  // null for NaN/inf

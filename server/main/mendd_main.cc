@@ -1,6 +1,7 @@
 // mendd: the repair daemon. Parses and validates its settings (flags and an
 // optional config file), binds its endpoints, runs until SIGINT/SIGTERM, drains
-// every stream and exits 0. Exit codes: 2 bad configuration, 1 run-time failure.
+// every stream and exits 0. Exit codes: 2 bad configuration (including a CURVE
+// key file that is missing, malformed or readable by others), 1 run-time failure.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -81,7 +82,10 @@ int main(int argc, char** argv) {
   mend::server::Daemon daemon(config);
   if (mend::Status s = daemon.Start(); !s.ok()) {
     spdlog::critical("{}", s.ToString());
-    return 1;
+    // Key files are read here, not while parsing: a bad one is bad configuration.
+    const bool bad_config = s.code() == mend::StatusCode::kInvalidArgument ||
+                            s.code() == mend::StatusCode::kNotFound;
+    return bad_config ? 2 : 1;
   }
   bool ready_ok = true;
   mend::Status run = daemon.Run(true, [&] {

@@ -38,10 +38,12 @@ struct CollectedStream {
 
 class StreamCollector {
  public:
-  // Subscribes to every stream ("") or one.
-  explicit StreamCollector(const std::string& endpoint, const std::string& stream_id = "") {
+  // Subscribes to every stream ("") or one; with `curve` keys if set.
+  explicit StreamCollector(const std::string& endpoint, const std::string& stream_id = "",
+                           const client::CurveKeys& curve = {}) {
     client::SubscriberOptions options;
     options.receive_high_water_mark = 1'000'000;
+    options.curve = curve;
     auto sub = client::Subscriber::Connect(endpoint, stream_id, options);
     ok_ = sub.ok();
     if (!ok_) return;

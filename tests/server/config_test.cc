@@ -111,5 +111,68 @@ TEST(DaemonConfig, UsageListsEverySetting) {
     EXPECT_NE(usage.find(name), std::string::npos) << name;
 }
 
+TEST(DaemonConfig, CurveSettingsParseAndShowInUsage) {
+  auto args = Endpoints();
+  args.insert(args.end(), {"--curve-secret-key", "/k/mendd.key", "--curve-clients=/k/clients",
+                           "--control-admin-keys", "/k/admins", "--control-allow-reset", "no"});
+  auto parsed = ParseDaemonArgs(args);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_TRUE(parsed->config.curve_enabled());
+  EXPECT_EQ(parsed->config.curve_secret_key_file, "/k/mendd.key");
+  EXPECT_EQ(parsed->config.curve_clients, "/k/clients");
+  EXPECT_EQ(parsed->config.control_admin_keys, "/k/admins");
+  EXPECT_EQ(parsed->config.control_allow_reset, "no");
+  EXPECT_FALSE(DaemonConfig{}.curve_enabled());
+  EXPECT_EQ(DaemonConfig{}.control_allow_reset, "auto");
+  const std::string usage = DaemonUsage();
+  for (const char* name : {"--curve-secret-key", "--curve-clients", "--control-admin-keys",
+                           "--control-allow-reset"})
+    EXPECT_NE(usage.find(name), std::string::npos) << name;
+}
+
+TEST(DaemonConfig, CurveSettingsFromConfigFileWithUnderscores) {
+  DaemonConfig c;
+  ASSERT_TRUE(ApplyConfigText("curve_secret_key = /k/a.key\ncurve-clients = /k/c.txt # allowlist\n",
+                              "mendd.conf", &c)
+                  .ok());
+  EXPECT_EQ(c.curve_secret_key_file, "/k/a.key");
+  EXPECT_EQ(c.curve_clients, "/k/c.txt");
+}
+
+TEST(DaemonConfig, InconsistentCurveSettingsNameTheSetting) {
+  struct Case {
+    std::vector<std::string> extra;
+    std::string expect;
+  };
+  for (const Case& c : std::vector<Case>{
+           {{"--curve-secret-key", "/k/a.key"}, "curve-clients"},
+           {{"--curve-clients", "/k/c"}, "curve-clients"},
+           {{"--control-admin-keys", "/k/admins"}, "control-admin-keys"},
+           {{"--control-allow-reset", "maybe"}, "control-allow-reset"},
+       }) {
+    auto args = Endpoints();
+    args.insert(args.end(), c.extra.begin(), c.extra.end());
+    auto parsed = ParseDaemonArgs(args);
+    ASSERT_FALSE(parsed.ok()) << c.expect;
+    EXPECT_NE(parsed.status().message().find(c.expect), std::string::npos)
+        << parsed.status().message();
+  }
+}
+
+TEST(DaemonConfig, CurveRefusesInprocEndpoints) {
+  DaemonConfig c;
+  c.ingest_endpoint = "inproc://in";
+  c.publish_endpoint = "tcp://127.0.0.1:7002";
+  c.control_endpoint = "tcp://127.0.0.1:7003";
+  ASSERT_TRUE(c.Validate().ok());
+  c.curve_secret_key_file = "/k/a.key";
+  c.curve_clients = "/k/c";
+  const Status s = c.Validate();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("inproc://in"), std::string::npos) << s.message();
+  c.ingest_endpoint = "ipc:///tmp/mendd-in";
+  EXPECT_TRUE(c.Validate().ok());
+}
+
 }  // namespace
 }  // namespace mend::server
