@@ -1,5 +1,6 @@
 #include "client/csv.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +11,9 @@ namespace mend::client {
 namespace {
 
 constexpr double kTimeTolerancePeriods = 0.01;
+// Below this (a frame every 11.6 days) no recording is plausible, and writing
+// the time column (frame / rate) could overflow.
+constexpr double kMinRateHz = 1e-6;
 
 bool EndsWith(std::string_view s, std::string_view suffix) {
   return s.size() >= suffix.size() && s.substr(s.size() - suffix.size()) == suffix;
@@ -139,6 +143,11 @@ Result<streaming::Motion> ReadCsvFromString(std::string_view text, std::string_v
                                       " s is too small: the frame rate would be " +
                                       FormatExact(motion.rate_hz) + " Hz");
     }
+    if (motion.rate_hz < kMinRateHz) {
+      return corrupt(rows[1] + 1, "time step " + FormatExact(period_s) +
+                                      " s is too large: a frame rate of " +
+                                      FormatExact(motion.rate_hz) + " Hz is not plausible");
+    }
   }
   return motion;
 }
@@ -154,6 +163,10 @@ Result<std::string> WriteCsvToString(const streaming::Motion& motion, std::strin
   if (Status s = CheckMotionShape(motion, name); !s.ok()) return s;
   if (motion.rate_hz <= 0) {
     return Status::InvalidArgument(who + ": rate_hz is 0: the CSV time column needs a rate");
+  }
+  if (!std::isfinite(double(std::max(motion.frame_count() - 1, 0)) / motion.rate_hz)) {
+    return Status::InvalidArgument(who + ": rate_hz " + FormatExact(motion.rate_hz) +
+                                   " is too small: the time column would overflow");
   }
   for (size_t i = 0; i < motion.labels.size(); ++i) {
     const std::string& l = motion.labels[i];

@@ -16,12 +16,14 @@
 // (Status naming the file and line): a header not of the shape above, a row
 // with a different number of cells, a non-numeric or infinite cell, frame
 // numbers that are not consecutive, an uneven or non-increasing time column,
-// a time step so small that the rate is not a finite number.
+// a time step so small that the rate is not a finite number, or so large
+// that the rate is below 1e-6 Hz.
 // The reader never reads past its input (a fuzzing target).
 //
 // Writing: numbers in the shortest form that reads back as the same double
 // (std::to_chars), so float32 positions from a C3D, and any other double,
-// round trip bit for bit; the rate needs to be positive. Labels that are
+// round trip bit for bit; the rate needs to be positive and large enough
+// that no time overflows (InvalidArgument otherwise). Labels that are
 // empty or contain ',', '"' or a line break are InvalidArgument.
 // Cost: linear in the text; writing builds the text in memory.
 #ifndef MEND_CLIENT_CSV_H_

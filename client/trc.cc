@@ -1,5 +1,6 @@
 #include "client/trc.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -9,6 +10,9 @@ namespace mend::client {
 namespace {
 
 constexpr double kMaxRateHz = 1e6;
+// Below this (a frame every 11.6 days) no recording is plausible, and the
+// writer's Time column (frame / rate) could overflow.
+constexpr double kMinRateHz = 1e-6;
 
 std::string Lower(std::string_view s) {
   std::string out(s);
@@ -52,8 +56,8 @@ Result<streaming::Motion> ReadTrcFromString(std::string_view text, std::string_v
     if (!field(required)) return corrupt(3, std::string("header has no ") + required + " value");
   }
   double rate_hz = 0;
-  if (!ParseDoubleCell(*field("DataRate"), &rate_hz) || !std::isfinite(rate_hz) || rate_hz <= 0 ||
-      rate_hz > kMaxRateHz) {
+  if (!ParseDoubleCell(*field("DataRate"), &rate_hz) || !std::isfinite(rate_hz) ||
+      rate_hz < kMinRateHz || rate_hz > kMaxRateHz) {
     return corrupt(3, "DataRate '" + std::string(*field("DataRate")) + "' is not a plausible rate");
   }
   long long declared_frames = 0, declared_markers = 0;
@@ -176,6 +180,10 @@ Result<std::string> WriteTrcToString(const streaming::Motion& motion, std::strin
   if (Status s = CheckMotionShape(motion, name); !s.ok()) return s;
   if (motion.rate_hz <= 0) {
     return Status::InvalidArgument(who + ": rate_hz is 0: TRC needs a positive DataRate");
+  }
+  if (!std::isfinite(double(std::max(motion.frame_count() - 1, 0)) / motion.rate_hz)) {
+    return Status::InvalidArgument(who + ": rate_hz " + FormatExact(motion.rate_hz) +
+                                   " is too small: the Time column would overflow");
   }
   for (size_t i = 0; i < motion.labels.size(); ++i) {
     const std::string& l = motion.labels[i];

@@ -19,13 +19,14 @@
 // header, NumMarkers disagreeing with the names line, a row with more cells
 // than markers, an unparsable or infinite number (also one that becomes
 // infinite when converted to mm), fewer or more rows than NumFrames, an
-// unsupported unit. The reader never reads past its input and
+// unsupported unit, a DataRate outside 1e-6 .. 1e6 Hz. The reader never reads past its input and
 // allocates only in proportion to it (a fuzzing target).
 //
 // Writing: the shape above with Units mm and Frame# from 1, Time = (frame -
 // 1) / rate; numbers in the shortest form that reads back as the same double
 // (so float32 values from a C3D round trip bit for bit); missing markers as
-// empty cells. Labels containing tabs or line breaks are InvalidArgument.
+// empty cells. Labels containing tabs or line breaks, and a rate so small
+// that a Time would overflow, are InvalidArgument.
 // Cost: linear in the text; writing builds the text in memory.
 #ifndef MEND_CLIENT_TRC_H_
 #define MEND_CLIENT_TRC_H_

@@ -167,6 +167,22 @@ TEST(CsvReader, TinyTimeStepIsAnErrorNotAnInfiniteRate) {
   ExpectCsvError(head + "0,0,1,2,3\n1,1e-310,1,2,3\n2,2e-310,1,2,3\n", "too small");
 }
 
+TEST(CsvReader, ImplausiblySlowRateIsAnError) {
+  const std::string head = "frame,time,A_x,A_y,A_z\n";
+  ExpectCsvError(head + "0,0,1,2,3\n1,1e7,1,2,3\n", "a frame rate of 1e-07 Hz is not plausible");
+}
+
+TEST(CsvWriter, RefusesARateWhoseTimesOverflow) {
+  streaming::Motion m;
+  m.Resize(2, 1);
+  m.labels = {"A"};
+  m.rate_hz = 5e-324;
+  auto r = WriteCsvToString(m, "x.csv");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("would overflow"), std::string::npos)
+      << r.status().message();
+}
+
 TEST(CsvReader, FrameNumbersAtTheEndOfTheIntegerRangeDoNotOverflow) {
   const std::string head = "frame,time,A_x,A_y,A_z\n";
   ExpectCsvError(head + "9223372036854775807,0,1,2,3\n-9223372036854775808,1,1,2,3\n",

@@ -137,6 +137,28 @@ TEST(TrcReader, ValueThatOverflowsInMillimetresIsAnError) {
                  ":8: column 8 is too large to hold in millimetres");
 }
 
+// Found by the trc_reader fuzzer's round-trip invariant (input in
+// tests/fuzz/regressions/trc_reader/): DataRate 5e-324 was accepted, and the
+// writer then wrote Time = 1 / 5e-324 = inf, which no reader accepts.
+TEST(TrcReader, ImplausiblySmallRateIsAnError) {
+  ExpectTrcError(Replace(kOpenSimTrc, "60.00\t60.00", "5e-324\t60.00"), "DataRate '5e-324'");
+  ExpectTrcError(Replace(kOpenSimTrc, "60.00\t60.00", "1e-7\t60.00"), "not a plausible rate");
+}
+
+TEST(TrcWriter, RefusesARateWhoseTimesOverflow) {
+  streaming::Motion m;
+  m.Resize(2, 1);
+  m.labels = {"A"};
+  m.rate_hz = 5e-324;
+  auto r = WriteTrcToString(m, "x.trc");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("would overflow"), std::string::npos)
+      << r.status().message();
+  m.Resize(1, 1);  // one frame: its Time is 0
+  EXPECT_TRUE(WriteTrcToString(m, "x.trc").ok());
+}
+
 // NumFrames guards against truncation: cutting the text anywhere before the
 // last row starts (or right after its frame number) is an error. A cut inside
 // the last row's numbers is indistinguishable from a shorter number.
