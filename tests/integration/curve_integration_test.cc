@@ -351,6 +351,39 @@ TEST(MenddCurve, ControlResetNeedsAnAdminKeyWhileStatusIsOpenToClients) {
   EXPECT_EQ(*code, 1) << out;  // plain: no answer
 }
 
+TEST(MenddCurve, MendReplayAndRecordWithKeyFilesThroughACurveDaemon) {
+  CurveSetup setup = MakeSetup("curve-tool");
+  auto daemon = Mendd::Start(setup.flags);
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  const std::string dir = setup.keys.dir;
+  const std::vector<std::string> alice = {"--curve-server-key", dir + "/mendd.pub", "--curve-key",
+                                          dir + "/clients/alice"};
+  std::vector<std::string> record = {MEND_TOOL_PATH, "record", "--from", daemon->publish(),
+                                     "--stream", "tool", "--out", dir + "/recorded.csv",
+                                     "--timeout-ms", "60000"};
+  record.insert(record.end(), alice.begin(), alice.end());
+  auto recorder = Process::Spawn(record, dir + "/record.out", dir + "/record.err");
+  ASSERT_TRUE(recorder.ok());
+  std::this_thread::sleep_for(1s);  // the recorder subscribes
+  std::vector<std::string> replay = {"replay", BundledRecording(), "--to", daemon->ingest(),
+                                     "--stream", "tool", "--speed", "0"};
+  replay.insert(replay.end(), alice.begin(), alice.end());
+  std::string out;
+  auto code = RunMend(replay, &out);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 0) << out;
+  code = recorder->Wait(60s);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 0) << ReadFile(dir + "/record.err");
+  EXPECT_NE(ReadFile(dir + "/record.out").find("recorded 810 frames"), std::string::npos)
+      << ReadFile(dir + "/record.out") << ReadFile(dir + "/record.err");
+  // Half the flags is bad usage.
+  code = RunMend({"status", "--control", daemon->control(), "--curve-key", dir + "/clients/alice"},
+                 &out);
+  ASSERT_TRUE(code.ok());
+  EXPECT_EQ(*code, 2) << out;
+}
+
 TEST(MenddCurve, KeygenWritesPublicAndPrivateModesAndRefusesToOverwrite) {
   const std::string dir = TempDir("keygen");
   std::string out;
