@@ -34,6 +34,18 @@ namespace {
 
 using namespace std::chrono_literals;
 
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kUnderSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kUnderSanitizer = true;
+#else
+constexpr bool kUnderSanitizer = false;
+#endif
+#else
+constexpr bool kUnderSanitizer = false;
+#endif
+
 constexpr int kStreams = 8;
 constexpr int kVariants = 4;        // occlusion patterns, one per loop in turn
 constexpr int64_t kRssBoundKib = 64 * 1024;  // growth allowed from warm-up to the end
@@ -333,14 +345,18 @@ TEST(MenddSoakSlow, EightStreamsOfAMillionFramesArriveCompleteWithFlatMemory) {
 TEST(MenddOverload, EightStreamsAtFullSpeedLoseNothingWhileTheWorkersAreBusy) {
   auto motion = LoadForStreaming(BundledRecording());
   ASSERT_TRUE(motion.ok()) << motion.status().ToString();
-  constexpr int kLoops = 8;  // 6480 frames per stream: more than its queue holds
-  const uint64_t per_stream = uint64_t(kLoops) * uint64_t(motion->frame_count());
+  // 6480 frames per stream: more than its queue holds. Under the sanitizers
+  // (every frame several times slower, so a worker's turn is long anyway)
+  // 1620 frames per stream against a queue of 1024.
+  const int loops = kUnderSanitizer ? 2 : 8;
+  const std::string queue = kUnderSanitizer ? "1024" : "4096";
+  const uint64_t per_stream = uint64_t(loops) * uint64_t(motion->frame_count());
   // Gaps to fill make the sessions work (and the workers' turns long).
   auto mask = streaming::CutOcclusions(motion->observed, motion->rate_hz,
                                        streaming::OcclusionProtocol::kLong, 7);
   ASSERT_TRUE(mask.ok()) << mask.status().ToString();
   motion->observed = *mask;
-  auto daemon = Mendd::Start({"--log-level", "warn"});
+  auto daemon = Mendd::Start({"--log-level", "warn", "--stream-queue", queue});
   ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
   std::vector<std::thread> producers;
   std::atomic<int> send_failures{0};
