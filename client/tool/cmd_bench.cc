@@ -78,11 +78,12 @@ struct Sample {
 int RunBench(const Args& args) {
   if (args.Has("help")) {
     std::fputs(kUsage, stdout);
+    std::fputs(kCurveFlagsUsage, stdout);
     return 0;
   }
   const auto unknown = args.Unknown({"daemon-binary", "via", "subscribe", "control", "rate",
                                      "markers", "frames", "lookahead-ms", "warmup",
-                                     "daemon-options", "json"});
+                                     "daemon-options", "json", "curve-server-key", "curve-key"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   if (args.positional().size() != 1) return Fail(std::string("expected one FILE\n\n") + kUsage, 2);
   const bool own_daemon = args.Has("daemon-binary");
@@ -151,13 +152,17 @@ int RunBench(const Args& args) {
   info.source = "mend bench " + args.positional()[0];
   const uint64_t epoch = static_cast<uint64_t>(RealtimeNowNs());
 
+  auto curve = CurveKeysFromArgs(args);
+  if (!curve.ok()) return Fail(curve.status().ToString(), 2);
   client::SubscriberOptions sub_options;
   sub_options.receive_high_water_mark = 1'000'000;
+  sub_options.curve = *curve;
   auto sub = client::Subscriber::Connect(publish, info.stream_id, sub_options);
   if (!sub.ok()) return Fail(sub.status().ToString());
   client::ProducerOptions producer_options;
   producer_options.send_high_water_mark = 100'000;
   producer_options.linger_ms = 10000;
+  producer_options.curve = *curve;
   auto producer = client::Producer::Connect(ingest, producer_options);
   if (!producer.ok()) return Fail(producer.status().ToString());
 
@@ -234,7 +239,9 @@ int RunBench(const Args& args) {
   std::string daemon_json;
   std::string daemon_text;
   if (!control_endpoint.empty()) {
-    auto control = client::ControlClient::Connect(control_endpoint);
+    client::ControlClientOptions control_options;
+    control_options.curve = *curve;
+    auto control = client::ControlClient::Connect(control_endpoint, control_options);
     if (control.ok()) {
       auto status = control->Status(info.stream_id);
       if (status.ok() && status->streams_size() == 1) {
