@@ -18,6 +18,8 @@
 #   corpus/<target>/   the growing working corpus (kept between runs)
 #   crashes/<target>/  crash-*, leak-*, timeout-*, oom-* inputs libFuzzer saved
 #   logs/<target>.log  libFuzzer's output of the last run
+# An input running longer than 60 s is a failure too (timeout-*): generous,
+# because on a loaded shared machine a 0.2 s input once took 11 s of wall time.
 # tests/fuzz/regressions/<target>/ (checked in) is replayed as seeds every run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -96,7 +98,7 @@ for entry in "${TARGETS[@]}"; do
   echo "== fuzz $name (${SECONDS_PER_TARGET} s, -max_len=$max_len)"
   rc=0
   "$FUZZ/${name}_fuzzer" -max_total_time="$SECONDS_PER_TARGET" -max_len="$max_len" \
-      -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 "${dict[@]}" \
+      -timeout=60 -rss_limit_mb=2048 -print_final_stats=1 "${dict[@]}" \
       -artifact_prefix="$crashes/" "$corpus" "${seed_dirs[@]}" >"$log" 2>&1 || rc=$?
   after=$(count_artifacts "$crashes")
   new=$((after - before))
