@@ -13,6 +13,7 @@
 
 #include "server/config.h"
 #include "server/daemon.h"
+#include "server/protobuf_log.h"
 
 namespace {
 
@@ -78,6 +79,9 @@ int main(int argc, char** argv) {
   const mend::server::DaemonConfig& config = parsed->config;
   spdlog::set_level(spdlog::level::from_str(config.log_level));
   spdlog::flush_on(spdlog::level::info);
+  // Before any socket exists: libprotobuf's own complaints about hostile
+  // input are logged through spdlog, at most once per interval.
+  mend::server::RouteProtobufLogs(config.log_interval_ms * 1'000'000);
 
   mend::server::Daemon daemon(config);
   if (mend::Status s = daemon.Start(); !s.ok()) {

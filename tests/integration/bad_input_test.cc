@@ -221,6 +221,22 @@ TEST_F(BadInput, BytesThatAreNotAMessageAreCountedMalformed) {
   EXPECT_GE(Status().messages_in(), 1000u + 812u);
 }
 
+// libprotobuf itself complains (on stderr, one line per message) about a
+// string field that is not UTF-8; mendd routes that through its own log at
+// most once per interval, and the message is counted malformed.
+TEST_F(BadInput, StringsThatAreNotUtf8AreCountedAndLoggedOncePerInterval) {
+  Start();
+  AlongsideGoodStream([&] {
+    for (int i = 0; i < 1000; ++i) {
+      mend::v1::IngestMessage m = WireFrame("good", 0);
+      m.mutable_frame()->set_stream_id(std::string("\xff\xfe bad ") + std::to_string(i));
+      SendMessage(m);
+    }
+  });
+  ExpectRejects("", "malformed", 1000);
+  ExpectLoggedOncePerInterval("invalid UTF-8");
+}
+
 // Protobuf carries no type tag: other mend.v1 messages parse as an
 // IngestMessage when field numbers line up; the rule checks catch them
 // (proto/codec.h). The cause counted is the one the codec gives the bytes.
