@@ -91,11 +91,13 @@ int RunEval(const Args& args) {
                  "usage: mend eval FILE [--protocol NAME|all] [--seeds N] [--first-seed S]\n"
                  "                 [--method stream|global|hold|NAME|all[,...]] [--lookahead-ms MS]\n"
                  "                 [--window-ms MS] [--baselines linear,spline] [--json] [--markdown]\n"
-                 "                 [--keep-unlabelled]\n");
+                 "                 [--keep-unlabelled] [--param KEY=VALUE[,...]]\n"
+                 "  --param K=V,...  parameters for every window solver run (e.g. bridge=1,rigid=0)\n");
     return args.Has("help") ? 0 : 2;
   }
   auto unknown = args.Unknown({"protocol", "seeds", "first-seed", "method", "lookahead-ms", "window-ms",
-                               "baselines", "json", "markdown", "keep-unlabelled", "verbose", "set", "trace"});
+                               "baselines", "json", "markdown", "keep-unlabelled", "verbose", "set", "trace",
+                               "param"});
   if (!unknown.empty()) {
     std::fprintf(stderr, "mend eval: unknown flag %s\n", unknown[0].c_str());
     return 2;
@@ -150,6 +152,13 @@ int RunEval(const Args& args) {
   if (!options.ok()) {
     std::fprintf(stderr, "mend eval: %s\n", options.status().message().c_str());
     return 2;
+  }
+  streaming::solvers::SolverParams solver_params;
+  for (const auto& item : Split(args.GetOr("param", ""))) {
+    if (Status s = streaming::solvers::ParseSolverParam(item, &solver_params); !s.ok()) {
+      std::fprintf(stderr, "mend eval: --param: %s\n", s.message().c_str());
+      return 2;
+    }
   }
   // Engine knobs for experiments: --set neighbours=6,ridge=1e-4 ...
   for (const auto& kv : Split(args.GetOr("set", ""))) {
@@ -253,7 +262,7 @@ int RunEval(const Args& args) {
               std::fprintf(stderr, "    worst %s: %.1f mm\n", truth.labels[per[i].second].c_str(), per[i].first);
           }
         } else {
-          auto solver = streaming::solvers::MakeSolver(methods[mi]);
+          auto solver = streaming::solvers::MakeSolver(methods[mi], solver_params);
           if (!solver.ok()) {
             std::fprintf(stderr, "mend eval: %s\n", solver.status().message().c_str());
             return 2;

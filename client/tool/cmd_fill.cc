@@ -1,5 +1,7 @@
 // `mend fill IN OUT`: fills a recording offline, in process, no daemon.
-// `--method stream` (the default) runs exactly the per-frame engine mendd runs
+// The default method is the most accurate offline one on the README's table
+// (kDefaultFillMethod, the bridged local low-rank solver); `--method stream`
+// runs exactly the per-frame engine mendd runs
 // (streaming::FillByStreaming, same options from the same milliseconds, the
 // same float32 values the wire carries), so its output equals a replay
 // through mendd with the same lookahead whose window solves came back in time.
@@ -21,6 +23,9 @@
 namespace mend::tool {
 namespace {
 
+// The offline default: the best method on the README table (mend eval --method all).
+constexpr const char* kDefaultFillMethod = "local_low_rank";
+
 const char* kUsage =
     "usage: mend fill IN OUT [--method NAME] [--lookahead-ms N] [--window-ms N]\n"
     "                 [--param KEY=VALUE[,KEY=VALUE...]] [--states FILE.csv]\n"
@@ -28,8 +33,9 @@ const char* kUsage =
     "\n"
     "Fills the missing markers of IN (.c3d/.trc/.csv) and writes OUT, offline.\n"
     "\n"
-    "  --method NAME       stream (default): the per-frame engine mendd runs, output equal\n"
-    "                      to a replay through mendd with the same --lookahead-ms;\n"
+    "  --method NAME       local_low_rank (default): the most accurate offline method\n"
+    "                      (README, Accuracy); stream: the per-frame engine mendd runs,\n"
+    "                      output equal to a replay through mendd with the same --lookahead-ms;\n"
     "                      local, global, hold: the engine's own models;\n"
     "                      any other: a window solver (mend eval --method all lists them)\n"
     "  --lookahead-ms N    stream methods: frames of future context, in ms (default 0)\n"
@@ -66,7 +72,7 @@ int RunFill(const Args& args) {
   timing.lookahead_ms = args.GetDouble("lookahead-ms", 0.0, &error);
   timing.window_ms = args.GetDouble("window-ms", timing.window_ms, &error);
   if (!error.empty()) return Fail(error, 2);
-  const std::string method = args.GetOr("method", "stream");
+  const std::string method = args.GetOr("method", kDefaultFillMethod);
   const bool engine = method == "stream" || method == "local" || method == "global" || method == "hold";
   if (!engine && (args.Has("lookahead-ms") || args.Has("window-ms") || args.Has("states")))
     return Fail("--lookahead-ms, --window-ms and --states are for the stream methods", 2);

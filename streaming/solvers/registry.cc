@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "streaming/solvers/cp_completion.h"
+#include "streaming/solvers/gap_bridge.h"
 #include "streaming/solvers/linear_interpolation.h"
 #include "streaming/solvers/bone_length.h"
 #include "streaming/solvers/local_low_rank.h"
@@ -31,28 +32,29 @@ struct Entry {
   const char* summary;
   SolverFactory make;
   bool rigid_by_default;
+  bool bridge_by_default;  // gap_bridge.h: model + its own error at the gap ends
 };
 
 // The table. Baselines first, then matrix methods, then tensor methods.
 // ONE LINE PER SOLVER:
-//   {"name", "summary", &MakeXxxSolver, rigid_by_default},
+//   {"name", "summary", &MakeXxxSolver, rigid_by_default, bridge_by_default},
 const Entry kEntries[] = {
-    {"linear", "baseline: linear interpolation in time per marker, held at the ends", &MakeLinearSolver, false},
-    {"spline", "baseline: not-a-knot cubic spline through all observed frames, held at the ends", &MakeSplineSolver, false},
-    {"pca", "baseline: Gloersen-Federolf 2016 distance-weighted PCA filler (PredictMissingMarkers, R2)", &MakePcaFillerSolver, false},
-    {"soft_impute", "nuclear norm, soft-impute lambda path with warm starts (Eq. 21, 40)", &MakeSoftImputeSolver, true},
-    {"svt", "nuclear norm by singular value thresholding, Cai-Candes-Shen (Eq. 21, Alg. 2)", &MakeSvtSolver, true},
-    {"local_low_rank", "per-body-part weighted soft-impute, locally aligned (Eqs. 21, 24-25)", &MakeLocalLowRankSolver, false},
-    {"truncated_nuclear", "truncated nuclear norm, two-step TNNR-ADMM of Hu et al. (Eq. 16)", &MakeTruncatedNuclearSolver, true},
-    {"schatten_p", "Schatten-p quasi-norm by generalized singular value thresholding (Sec. 5.2)", &MakeSchattenPSolver, true},
-    {"weighted_schatten_p", "weighted Schatten-p by reweighted GST (Sec. 5.2.2)", &MakeWeightedSchattenPSolver, true},
-    {"smooth_low_rank", "nuclear norm + second-difference smoothness by ADMM (Eq. 23 without E, Eq. 13)", &MakeSmoothLowRankSolver, true},
-    {"robust", "low rank + smoothness + sparse error M = X + E by ADMM; flags/replaces outliers (Eq. 23)", &MakeRobustSolver, true},
-    {"cp", "CP tensor completion, frames x markers x 3, ALS with EM imputation (Eq. 33)", &MakeCpSolver, true},
-    {"smooth_cp", "CP completion with a difference penalty on the temporal factor (Eq. 34)", &MakeSmoothCpSolver, true},
-    {"tucker", "Tucker completion with orthogonal factors by Prox-BCD (Eq. 36, Alg. 5)", &MakeTuckerSolver, true},
-    {"tucker_tnn", "Tucker completion + temporal nuclear norm (Eq. 37, Alg. 5)", &MakeTuckerTnnSolver, true},
-    {nullptr, nullptr, nullptr, false},  // sentinel, keeps the table non-empty; skipped
+    {"linear", "baseline: linear interpolation in time per marker, held at the ends", &MakeLinearSolver, false, false},
+    {"spline", "baseline: not-a-knot cubic spline through all observed frames, held at the ends", &MakeSplineSolver, false, false},
+    {"pca", "baseline: Gloersen-Federolf 2016 distance-weighted PCA filler (PredictMissingMarkers, R2)", &MakePcaFillerSolver, false, false},
+    {"soft_impute", "nuclear norm, soft-impute lambda path with warm starts (Eq. 21, 40)", &MakeSoftImputeSolver, true, false},
+    {"svt", "nuclear norm by singular value thresholding, Cai-Candes-Shen (Eq. 21, Alg. 2)", &MakeSvtSolver, true, false},
+    {"local_low_rank", "per-body-part weighted soft-impute, locally aligned, bridged at gap ends (Eqs. 21, 24-25; the offline default)", &MakeLocalLowRankSolver, false, true},
+    {"truncated_nuclear", "truncated nuclear norm, two-step TNNR-ADMM of Hu et al. (Eq. 16)", &MakeTruncatedNuclearSolver, true, false},
+    {"schatten_p", "Schatten-p quasi-norm by generalized singular value thresholding (Sec. 5.2)", &MakeSchattenPSolver, true, false},
+    {"weighted_schatten_p", "weighted Schatten-p by reweighted GST (Sec. 5.2.2)", &MakeWeightedSchattenPSolver, true, false},
+    {"smooth_low_rank", "nuclear norm + second-difference smoothness by ADMM (Eq. 23 without E, Eq. 13)", &MakeSmoothLowRankSolver, true, false},
+    {"robust", "low rank + smoothness + sparse error M = X + E by ADMM; flags/replaces outliers (Eq. 23)", &MakeRobustSolver, true, false},
+    {"cp", "CP tensor completion, frames x markers x 3, ALS with EM imputation (Eq. 33)", &MakeCpSolver, true, false},
+    {"smooth_cp", "CP completion with a difference penalty on the temporal factor (Eq. 34)", &MakeSmoothCpSolver, true, false},
+    {"tucker", "Tucker completion with orthogonal factors by Prox-BCD (Eq. 36, Alg. 5)", &MakeTuckerSolver, true, false},
+    {"tucker_tnn", "Tucker completion + temporal nuclear norm (Eq. 37, Alg. 5)", &MakeTuckerTnnSolver, true, false},
+    {nullptr, nullptr, nullptr, false, false},  // sentinel, keeps the table non-empty; skipped
 };
 
 }  // namespace
@@ -89,7 +91,8 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   SolverParams own = params;
   SolverParams generic_params;
   for (const char* k : {"rigid", "rigid_passes", "rigid_weighted", "rigid_weight_floor_mm", "rigid_gappy_weight", "bones",
-                        "bones_rounds", "trajectory_frames", "trajectory_stride"}) {
+                        "bones_rounds", "trajectory_frames", "trajectory_stride", "bridge", "bridge_frames",
+                        "bridge_keep", "bridge_min_visible", "bridge_decay_frames"}) {
     if (auto it = own.find(k); it != own.end()) {
       generic_params[k] = it->second;
       own.erase(it);
@@ -111,7 +114,15 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   generic.Read("trajectory_frames", &trajectory_frames);
   TrajectoryOptions trajectory_options;
   generic.Read("trajectory_stride", &trajectory_options.stride_frames);
+  bool bridge = entry->bridge_by_default;
+  GapBridgeOptions bridge_options;
+  generic.Read("bridge", &bridge);
+  generic.Read("bridge_frames", &bridge_options.side_frames);
+  generic.Read("bridge_keep", &bridge_options.keep_fraction);
+  generic.Read("bridge_min_visible", &bridge_options.min_visible);
+  generic.Read("bridge_decay_frames", &bridge_options.decay_frames);
   if (Status s = generic.Finish(); !s.ok()) return s;
+  if (Status s = bridge_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (Status s = rigid_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (Status s = bone_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (trajectory_frames < 0) {
@@ -127,6 +138,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   if (trajectory_frames > 0) solver = std::make_unique<TrajectorySolver>(std::move(solver), trajectory_options);
   if (bones) solver = std::make_unique<BoneLengthSolver>(std::move(solver), bone_options);
   if (rigid) solver = std::make_unique<RigidNormalizedSolver>(std::move(solver), rigid_options);
+  if (bridge) solver = std::make_unique<GapBridgeSolver>(std::move(solver), bridge_options);
   return solver;
 }
 

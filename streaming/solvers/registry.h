@@ -2,7 +2,7 @@
 // `mend eval --method all`, benchmarks and the daemon's configuration.
 //
 // Adding a solver is one line in the table in registry.cc:
-//   {"name", "one-line summary", &MakeNameSolver, /*rigid_by_default=*/true},
+//   {"name", "one-line summary", &MakeNameSolver, /*rigid_by_default=*/true, /*bridge_by_default=*/false},
 // where the factory has the signature SolverFactory below, parses its own
 // options from the parameter map with ParamReader (unknown keys are an error
 // naming the key), validates them (Options::Validate()) and returns the solver.
@@ -18,7 +18,11 @@
 //   trajectory_frames=l solve on the trajectory representation (survey
 //                       Sec. 3.2, segments of l frames as columns;
 //                       trajectory.h); default 0 = off.
-// Decorators nest as rigid( bones( trajectory( solver ))).
+//   bridge=0|1          wrap in the gap-bridge decorator (gap_bridge.h: the
+//                       fill corrected by the model's own error next to each
+//                       gap, bridge_frames / bridge_decay_frames / bridge_keep /
+//                       bridge_min_visible); default per solver (table).
+// Decorators nest as bridge( rigid( bones( trajectory( solver )))).
 //
 // Thread safety: the table is immutable; MakeSolver may be called from any
 // thread.
