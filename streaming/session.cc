@@ -24,6 +24,7 @@ constexpr int kMaxTrainingFrames = 240;   // bounds the cost of one local fit
 constexpr int kMinTrainingFrames = 8;
 constexpr int kMinCoObserved = 10;        // pair statistics need this many shared frames
 constexpr int kMaxFitsPerFrame = 8;       // compute budget per frame (see deadline_missed)
+constexpr int kMaxRefitsPerFrame = 2;     // periodic refits only while fewer fits ran this frame
 
 Vector3d Point(const VectorXd& p, int m) { return p.segment<3>(3 * m); }
 
@@ -305,29 +306,70 @@ struct LocalModel {
   bool valid = false;
 };
 
-// Design rows of the local model for positions p (3 x P block).
-bool LocalDesign(const LocalModel& lm, const VectorXd& p, Eigen::Matrix<double, 3, Eigen::Dynamic>* a,
-                 Vector3d* origin) {
+// Design rows of the local model for positions p (3 x P block). Sizes are
+// bounded by SessionOptions::neighbours <= 12, so these stay off the heap and
+// their products are expanded inline rather than sent through GEMM.
+constexpr int kMaxLocalParams = 12;
+using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxLocalParams>;
+using LocalNormalMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
+using LocalNormalVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxLocalParams, 1>;
+
+// `p` points at a frame's 3M coordinates.
+bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Vector3d* origin) {
   const int k = static_cast<int>(lm.neighbours.size());
-  const Vector3d n1 = Point(p, lm.neighbours[0]);
+  const Vector3d n1 = Eigen::Map<const Vector3d>(p + 3 * lm.neighbours[0]);
+  *origin = n1;  // also the fallback value when the design is degenerate
   const int params = (k - 1) + (k >= 3 ? 1 : 0);
   a->resize(3, params);
-  for (int i = 1; i < k; ++i) a->col(i - 1) = Point(p, lm.neighbours[i]) - n1;
+  for (int i = 1; i < k; ++i) a->col(i - 1) = Eigen::Map<const Vector3d>(p + 3 * lm.neighbours[i]) - n1;
   if (k >= 3) {
     const Vector3d e1 = a->col(0), e2 = a->col(1);
     const double len = e1.norm();
     if (!(len > 1e-9)) return false;
     a->col(params - 1) = e1.cross(e2) / len;
   }
-  *origin = n1;
   return true;
 }
 
+// The weighted normal equations of the local model over training frames
+// (pointer to the frame's 3M coordinates, weight), with P = number of
+// neighbours known at compile time: G = sum w A'A, h = sum w A'y,
+// yy = sum w |y|^2, wsum = sum w (frames whose design is degenerate skipped).
+template <int P>
+void AccumulateLocalNormal(const LocalModel& lm, int m, const std::vector<std::pair<const double*, double>>& rows,
+                           LocalNormalMatrix* g_out, LocalNormalVector* h_out, double* yy, double* wsum) {
+  Eigen::Matrix<double, P, P> g = Eigen::Matrix<double, P, P>::Zero();
+  Eigen::Matrix<double, P, 1> h = Eigen::Matrix<double, P, 1>::Zero();
+  Eigen::Matrix<double, 3, P> a;
+  int idx[P];
+  for (int i = 0; i < P; ++i) idx[i] = 3 * lm.neighbours[static_cast<size_t>(i)];
+  for (const auto& [x, w] : rows) {
+    const Vector3d n1 = Eigen::Map<const Vector3d>(x + idx[0]);
+    for (int i = 1; i < P; ++i) a.col(i - 1) = Eigen::Map<const Vector3d>(x + idx[i]) - n1;
+    const Vector3d e1 = a.col(0), e2 = a.col(1);
+    const double len = e1.norm();
+    if (!(len > 1e-9)) continue;
+    a.col(P - 1) = e1.cross(e2) / len;
+    const Vector3d y = Eigen::Map<const Vector3d>(x + 3 * m) - n1;
+    const Eigen::Matrix<double, 3, P> wa = w * a;
+    for (int j = 0; j < P; ++j) {
+      for (int i = j; i < P; ++i) g(i, j) += wa.col(i).dot(a.col(j));  // lower triangle only
+      h(j) += wa.col(j).dot(y);
+    }
+    *yy += w * y.squaredNorm();
+    *wsum += w;
+  }
+  g.template triangularView<Eigen::StrictlyUpper>() = g.transpose();
+  *g_out = g;
+  *h_out = h;
+}
+
 Vector3d LocalPredict(const LocalModel& lm, const VectorXd& p) {
-  Eigen::Matrix<double, 3, Eigen::Dynamic> a;
-  Vector3d o;
-  if (!LocalDesign(lm, p, &a, &o)) return o;
-  return o + a * lm.coef;
+  LocalDesignMatrix a;
+  Vector3d o = Vector3d::Zero();
+  if (!LocalDesign(lm, p.data(), &a, &o)) return o;
+  return o + a.lazyProduct(lm.coef);
 }
 
 enum class Predictor { kNone, kLocal, kGlobal, kHold };
@@ -342,6 +384,8 @@ struct Track {
   double model_miss = 0;      // backtested miss of model-guided bridging (mm)
   double plain_miss = 0;      // ... of plain interpolation (mm)
   int64_t fitted_at = -1;     // frame the local model was last fitted at
+  std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
+  int64_t failed_at = -1;              // ... and its frame (-1: none)
 };
 
 struct Slot {
@@ -351,6 +395,19 @@ struct Slot {
   Eigen::VectorXf error_mm;
   bool emitted = false;
   bool deadline_missed = false;
+  // The global model's view of this frame, computed on first use: its rigid
+  // alignment to the reference shape (valid while align_version equals the
+  // session's reference version, which changes when a solve is adopted) and
+  // its coefficients w in the basis (valid while coef_version equals the
+  // basis version, which changes every frame). One Push asks for the same
+  // frame once per missing marker and per backtest span.
+  mutable uint64_t align_version = 0;
+  mutable bool align_ok = false;
+  mutable RigidTransform global_t;
+  mutable VectorXd aligned;  // 3M; observed markers aligned, 0 elsewhere
+  mutable uint64_t coef_version = 0;
+  mutable bool coef_ok = false;
+  mutable VectorXd global_w;
 };
 
 class SessionImpl final : public Session {
@@ -370,8 +427,14 @@ class SessionImpl final : public Session {
     solve_outstanding_ = false;
     next_solve_at_ = opt_.solve_first_frames;
     tracks_.assign(markers_, Track());
+    scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
+    scan_pos_ = MatrixXd::Zero(3 * markers_, scan_capacity_);
+    scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(markers_, scan_capacity_);
     basis_.resize(0, 0);
     mean_.resize(0);
+    gram_.resize(0, 0);
+    ++basis_version_;
+    ++reference_version_;
     counters_ = SessionCounters();
   }
 
@@ -396,7 +459,12 @@ class SessionImpl final : public Session {
       if (!slot.in.observed[m]) slot.in.position_mm.segment<3>(3 * m).setZero();
     }
     ++counters_.frames_in;
-    TrackGlobal(slot.in);
+    {
+      const int c = ScanColumn(pushed_);
+      scan_pos_.col(c) = slot.in.position_mm;
+      for (int m = 0; m < markers_; ++m) scan_obs_(m, c) = slot.in.observed[m];
+    }
+    TrackGlobal(slot);
     ring_.push_back(std::move(slot));
     ++pushed_;
     while (emitted_ + opt_.lookahead_frames < pushed_) Emit(ready);
@@ -456,6 +524,9 @@ class SessionImpl final : public Session {
   Slot& At(int64_t n) { return ring_[n - ring_base_]; }
   const Slot& At(int64_t n) const { return ring_[n - ring_base_]; }
   bool InRing(int64_t n) const { return n >= ring_base_ && n < pushed_; }
+  // Column of frame n in scan_pos_ / scan_obs_ (valid for the last
+  // window + lookahead + 2 frames, all a local fit reads).
+  int ScanColumn(int64_t n) const { return static_cast<int>(n % scan_capacity_); }
 
   void AdoptIfDue() {
     if (ready_job_ && static_cast<uint64_t>(pushed_) >= ready_job_->adopt_at_frame()) {
@@ -468,6 +539,9 @@ class SessionImpl final : public Session {
     model_ = std::move(model);
     basis_ = model_->basis;
     mean_ = model_->mean;
+    gram_.noalias() = basis_.transpose() * basis_;
+    ++basis_version_;
+    ++reference_version_;
     ++counters_.solves_adopted;
     if (!model_->converged) ++counters_.solves_not_converged;
     counters_.current_rank = static_cast<int>(basis_.cols());
@@ -499,24 +573,31 @@ class SessionImpl final : public Session {
     return true;
   }
 
-  // Coefficients of the aligned frame in the current basis from the entries in `use`.
+  // Coefficients of the aligned frame in the current basis from the entries in
+  // `use`: w = (B_u' B_u + 1e-2 I)^-1 B_u' (x_u - mean_u). B_u' B_u is the
+  // whole basis's Gram matrix (kept current, see gram_) minus the markers not
+  // in `use`, so the cost grows with the missing markers, not all of them.
   bool GlobalCoefficients(const VectorXd& aligned, const std::vector<uint8_t>& use, VectorXd* w) const {
     const int r = static_cast<int>(basis_.cols());
     if (r == 0) return false;
     // Ridge: the basis columns have unit norm over 3M entries, so a frame
     // seeing a share q of the markers gives g eigenvalues around q; 1e-2
     // keeps a frame that sees few markers from extrapolating wildly.
-    MatrixXd g = MatrixXd::Identity(r, r) * 1e-2;
-    VectorXd h = VectorXd::Zero(r);
+    MatrixXd g = gram_;
+    g.diagonal().array() += 1e-2;
+    VectorXd d = VectorXd::Zero(3 * markers_);
     int used = 0;
     for (int m = 0; m < markers_; ++m) {
-      if (!use[m]) continue;
-      ++used;
-      const auto b = basis_.middleRows<3>(3 * m);
-      g.noalias() += b.transpose() * b;
-      h.noalias() += b.transpose() * (aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m));
+      if (use[m]) {
+        ++used;
+        d.segment<3>(3 * m) = aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m);
+      } else {
+        const auto b = basis_.middleRows<3>(3 * m);
+        g.noalias() -= b.transpose().lazyProduct(b);  // 3 rows: inline, not GEMM
+      }
     }
     if (used < 3) return false;
+    const VectorXd h = basis_.transpose() * d;
     *w = g.ldlt().solve(h);
     return true;
   }
@@ -524,15 +605,11 @@ class SessionImpl final : public Session {
   // Per-frame subspace tracking on the observed entries (GROUSE): rotate the
   // basis by a fraction of the geodesic angle that would absorb this frame's
   // residual, so the model follows the motion between window solves.
-  void TrackGlobal(const Frame& f) {
-    if (!model_ || basis_.cols() == 0) return;
-    RigidTransform t;
-    if (!AlignToReference(f.position_mm, f.observed, &t)) return;
-    VectorXd aligned = VectorXd::Zero(3 * markers_);
-    for (int m = 0; m < markers_; ++m)
-      if (f.observed[m]) aligned.segment<3>(3 * m) = t.Apply(Point(f.position_mm, m));
-    VectorXd w;
-    if (!GlobalCoefficients(aligned, f.observed, &w)) return;
+  void TrackGlobal(const Slot& s) {
+    if (!GlobalView(s)) return;
+    const Frame& f = s.in;
+    const VectorXd& aligned = s.aligned;
+    const VectorXd w = s.global_w;
     const VectorXd p = basis_ * w;
     VectorXd r = VectorXd::Zero(3 * markers_);
     for (int m = 0; m < markers_; ++m)
@@ -541,7 +618,13 @@ class SessionImpl final : public Session {
     const double rn = r.norm(), pn = p.norm(), wn = w.norm();
     if (rn < 1e-9 || pn < 1e-9 || wn < 1e-12) return;
     const double theta = opt_.grouse_step * std::atan(rn / pn);
-    basis_.noalias() += ((std::cos(theta) - 1.0) * p / pn + std::sin(theta) * r / rn) * (w / wn).transpose();
+    // U' = U + a b': Gram' = Gram + (U'a) b' + b (U'a)' + (a'a) b b'.
+    const VectorXd a = (std::cos(theta) - 1.0) * p / pn + std::sin(theta) * r / rn;
+    const VectorXd b = w / wn;
+    const VectorXd ua = basis_.transpose() * a;
+    gram_.noalias() += ua * b.transpose() + b * ua.transpose() + a.squaredNorm() * (b * b.transpose());
+    basis_.noalias() += a * b.transpose();
+    ++basis_version_;
     // Follow the mean slowly on observed entries.
     const double alpha = 1.0 / std::max(1, opt_.window_frames);
     for (int m = 0; m < markers_; ++m)
@@ -549,18 +632,35 @@ class SessionImpl final : public Session {
         mean_.segment<3>(3 * m) += alpha * (aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m));
   }
 
-  // Global prediction of marker m from positions p using the markers in `use`.
-  bool GlobalPredict(const VectorXd& p, const std::vector<uint8_t>& use, int m, Vector3d* out) const {
+  // The global model's view of slot s (see Slot::align_version): false when
+  // it has none (no model, fewer than 3 markers to align or fit).
+  bool GlobalView(const Slot& s) const {
     if (!model_ || basis_.cols() == 0) return false;
-    RigidTransform t;
-    if (!AlignToReference(p, use, &t)) return false;
-    VectorXd aligned = VectorXd::Zero(3 * markers_);
-    for (int k = 0; k < markers_; ++k)
-      if (use[k]) aligned.segment<3>(3 * k) = t.Apply(Point(p, k));
-    VectorXd w;
-    if (!GlobalCoefficients(aligned, use, &w)) return false;
-    const Vector3d a = mean_.segment<3>(3 * m) + basis_.middleRows<3>(3 * m) * w;
-    *out = t.ApplyInverse(a);
+    if (s.align_version != reference_version_) {
+      s.align_version = reference_version_;
+      s.coef_version = 0;
+      const VectorXd& p = s.in.position_mm;
+      const std::vector<uint8_t>& use = s.in.observed;
+      s.align_ok = AlignToReference(p, use, &s.global_t);
+      if (s.align_ok) {
+        s.aligned = VectorXd::Zero(3 * markers_);
+        for (int k = 0; k < markers_; ++k)
+          if (use[k]) s.aligned.segment<3>(3 * k) = s.global_t.Apply(Point(p, k));
+      }
+    }
+    if (!s.align_ok) return false;
+    if (s.coef_version != basis_version_) {
+      s.coef_version = basis_version_;
+      s.coef_ok = GlobalCoefficients(s.aligned, s.in.observed, &s.global_w);
+    }
+    return s.coef_ok;
+  }
+
+  // Global prediction of marker m in frame slot s from the markers seen there.
+  bool GlobalPredict(const Slot& s, int m, Vector3d* out) const {
+    if (!GlobalView(s)) return false;
+    const Vector3d a = mean_.segment<3>(3 * m) + basis_.middleRows<3>(3 * m) * s.global_w;
+    *out = s.global_t.ApplyInverse(a);
     return true;
   }
 
@@ -589,10 +689,18 @@ class SessionImpl final : public Session {
     std::vector<uint8_t> use;
     FrameView(t, &now, &use);
     const int k = static_cast<int>(neighbours.size());
-    std::vector<double> shape_now;
+    // Squared distances now, and 1 / (2 L) per pair: a training frame's
+    // distance change |a-b| - L is taken as (|a-b|^2 - L^2) / (2 L), exact to
+    // first order and free of square roots (this loop runs over the window
+    // for every fit).
+    std::vector<double> shape_now2, inv_2l;
     for (int i = 0; i < k; ++i)
-      for (int j = i + 1; j < k; ++j)
-        shape_now.push_back((Point(*now, neighbours[i]) - Point(*now, neighbours[j])).norm());
+      for (int j = i + 1; j < k; ++j) {
+        const double l2 = (Point(*now, neighbours[i]) - Point(*now, neighbours[j])).squaredNorm();
+        shape_now2.push_back(l2);
+        inv_2l.push_back(l2 > 1e-18 ? 0.5 / std::sqrt(l2) : 0.0);
+      }
+    Eigen::Matrix<double, 3, kMaxLocalParams> pts;
     struct Candidate {
       double score;   // larger is better
       double weight;
@@ -601,18 +709,21 @@ class SessionImpl final : public Session {
     std::vector<Candidate> candidates;
     std::vector<double> pose_d2;
     const int64_t first = std::max<int64_t>(ring_base_, t - opt_.window_frames);
+    candidates.reserve(static_cast<size_t>(pushed_ - first));
+    pose_d2.reserve(static_cast<size_t>(pushed_ - first));
     for (int64_t s = first; s < pushed_; ++s) {
-      const Slot& slot = At(s);
-      if (!slot.in.observed[m]) continue;
+      const int c = ScanColumn(s);
+      if (!scan_obs_(m, c)) continue;
       bool all = true;
-      for (int n : neighbours) all = all && slot.in.observed[n];
+      for (int n : neighbours) all = all && scan_obs_(n, c);
       if (!all) continue;
+      const double* x = scan_pos_.col(c).data();
+      for (int i = 0; i < k; ++i) pts.col(i) = Eigen::Map<const Vector3d>(x + 3 * neighbours[i]);
       double d2 = 0;
       int p = 0;
       for (int i = 0; i < k; ++i)
         for (int j = i + 1; j < k; ++j, ++p) {
-          const double d = (Point(slot.in.position_mm, neighbours[i]) - Point(slot.in.position_mm, neighbours[j])).norm() -
-                           shape_now[p];
+          const double d = ((pts.col(i) - pts.col(j)).squaredNorm() - shape_now2[p]) * inv_2l[p];
           d2 += d * d;
         }
       d2 /= std::max(1, p);
@@ -635,33 +746,40 @@ class SessionImpl final : public Session {
       candidates.resize(kMaxTrainingFrames);
     }
     const int params = static_cast<int>(neighbours.size());  // (K-1) + 1
-    MatrixXd g = MatrixXd::Zero(params, params);
-    VectorXd h = VectorXd::Zero(params);
-    Eigen::Matrix<double, 3, Eigen::Dynamic> a;
-    Vector3d o;
-    double wsum = 0;
-    std::vector<double> weights(candidates.size());
-    for (size_t i = 0; i < candidates.size(); ++i) {
-      const Slot& slot = At(candidates[i].index);
-      if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
-      const double w = candidates[i].weight;
-      weights[i] = w;
-      const Vector3d y = Point(slot.in.position_mm, m) - o;
-      g.noalias() += w * a.transpose() * a;
-      h.noalias() += w * a.transpose() * y;
-      wsum += w;
+    LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
+    LocalNormalVector h = LocalNormalVector::Zero(params);
+    double wsum = 0, yy = 0;
+    std::vector<std::pair<const double*, double>> rows;
+    rows.reserve(candidates.size());
+    for (const Candidate& c : candidates) rows.push_back({scan_pos_.col(ScanColumn(c.index)).data(), c.weight});
+    switch (params) {
+#define MEND_LOCAL_NORMAL_CASE(P) \
+  case P:                        \
+    AccumulateLocalNormal<P>(lm, m, rows, &g, &h, &yy, &wsum); \
+    break;
+      MEND_LOCAL_NORMAL_CASE(3)
+      MEND_LOCAL_NORMAL_CASE(4)
+      MEND_LOCAL_NORMAL_CASE(5)
+      MEND_LOCAL_NORMAL_CASE(6)
+      MEND_LOCAL_NORMAL_CASE(7)
+      MEND_LOCAL_NORMAL_CASE(8)
+      MEND_LOCAL_NORMAL_CASE(9)
+      MEND_LOCAL_NORMAL_CASE(10)
+      MEND_LOCAL_NORMAL_CASE(11)
+      MEND_LOCAL_NORMAL_CASE(12)
+#undef MEND_LOCAL_NORMAL_CASE
+      default:
+        return lm;
     }
     if (!(wsum > 0)) return lm;
     const double ridge = opt_.ridge * g.trace() / params;
-    g.diagonal().array() += ridge;
-    lm.coef = g.ldlt().solve(h);
+    LocalNormalMatrix gr = g;
+    gr.diagonal().array() += ridge;
+    lm.coef = gr.ldlt().solve(h);
     if (!lm.coef.allFinite()) return lm;
-    double res = 0;
-    for (size_t i = 0; i < candidates.size(); ++i) {
-      const Slot& slot = At(candidates[i].index);
-      if (!LocalDesign(lm, slot.in.position_mm, &a, &o)) continue;
-      res += weights[i] * (Point(slot.in.position_mm, m) - o - a * lm.coef).squaredNorm();
-    }
+    // Weighted residual sum of squares from the normal equations:
+    // sum w |y - A c|^2 = sum w |y|^2 - 2 c'h + c'G c (G without the ridge).
+    const double res = std::max(0.0, yy - 2.0 * lm.coef.dot(h) + lm.coef.dot(g * lm.coef));
     lm.rms_mm = std::sqrt(res / wsum);
     lm.valid = true;
     return lm;
@@ -723,6 +841,15 @@ class SessionImpl final : public Session {
 
   // Positions and availability of frame n as the predictors see them: the
   // published values for frames already out, the raw observations after.
+  // (PositionsAt / UsableAt: the same, one marker at a time, no copy.)
+  const VectorXd& PositionsAt(int64_t n) const {
+    const Slot& s = ring_[n - ring_base_];
+    return s.emitted ? s.out : s.in.position_mm;
+  }
+  bool UsableAt(int64_t n, int k) const {
+    const Slot& s = ring_[n - ring_base_];
+    return s.emitted ? s.state[k] != MarkerState::kUnrecoverable : s.in.observed[k] != 0;
+  }
   void FrameView(int64_t n, const VectorXd** pos, std::vector<uint8_t>* use) const {
     const Slot& s = ring_[n - ring_base_];
     use->resize(markers_);
@@ -743,20 +870,16 @@ class SessionImpl final : public Session {
       out->setZero();
       return true;
     }
-    const VectorXd* pos;
-    std::vector<uint8_t> use;
-    FrameView(n, &pos, &use);
     switch (p) {
       case Predictor::kLocal:
         for (int k : lm.neighbours)
-          if (!use[k]) return false;
-        *out = LocalPredict(lm, *pos);
+          if (!UsableAt(n, k)) return false;
+        *out = LocalPredict(lm, PositionsAt(n));
         return true;
       case Predictor::kGlobal: {
         // Only what was seen: filled values feeding the global model back
         // into itself would let errors grow from frame to frame.
-        const Slot& s = ring_[n - ring_base_];
-        return GlobalPredict(s.in.position_mm, s.in.observed, m, out);
+        return GlobalPredict(ring_[n - ring_base_], m, out);
       }
       default:
         return false;
@@ -765,12 +888,8 @@ class SessionImpl final : public Session {
 
   // The value of m at frame n if m is known there (observed, or published).
   bool KnownAt(int m, int64_t n, Vector3d* out) const {
-    if (!InRing(n)) return false;
-    const VectorXd* pos;
-    std::vector<uint8_t> use;
-    FrameView(n, &pos, &use);
-    if (!use[m]) return false;
-    *out = Point(*pos, m);
+    if (!InRing(n) || !UsableAt(n, m)) return false;
+    *out = Point(PositionsAt(n), m);
     return true;
   }
 
@@ -889,15 +1008,33 @@ class SessionImpl final : public Session {
       if (nb.size() >= 3) {
         const bool same = tr.local.valid && tr.local.neighbours == nb &&
                           (opt_.refit_interval_frames <= 0 || t - tr.fitted_at < opt_.refit_interval_frames);
-        if (same && !gap_start) {
+        // A model of the same neighbours fitted less than the refit interval
+        // ago is reused, also when a new gap starts (a flickering marker).
+        // A fit that failed (too few training frames) is not retried with
+        // the same neighbours in the same gap before the refit interval:
+        // inside a gap the training frames only grow when the lookahead
+        // brings frames where the marker is back.
+        const bool failed_recently = !gap_start && tr.failed_at >= 0 && tr.failed_neighbours == nb &&
+                                     (opt_.refit_interval_frames <= 0 || t - tr.failed_at < opt_.refit_interval_frames);
+        // A model that is only due for its periodic refit keeps serving when
+        // this frame has already spent its refit budget (the refits of markers
+        // that vanished together are spread over the following frames).
+        const bool stale_only = tr.local.valid && tr.local.neighbours == nb && !same && !gap_start;
+        if (same || (stale_only && *fits >= kMaxRefitsPerFrame)) {
           choice = Predictor::kLocal;
+        } else if (failed_recently) {
+          if (current_usable) choice = Predictor::kLocal;  // keep the model we have
         } else if (*fits < kMaxFitsPerFrame) {
           ++*fits;
+          ++counters_.local_fits;
           candidate = FitLocal(m, nb, t);
           if (candidate.valid) {
             choice = Predictor::kLocal;
-          } else if (current_usable) {
-            choice = Predictor::kLocal;  // keep the model we have
+            tr.failed_at = -1;
+          } else {
+            tr.failed_neighbours = nb;
+            tr.failed_at = t;
+            if (current_usable) choice = Predictor::kLocal;  // keep the model we have
           }
         } else {
           slot->deadline_missed = true;
@@ -911,7 +1048,7 @@ class SessionImpl final : public Session {
     }
     if (choice == Predictor::kNone && opt_.method != SessionMethod::kHold) {
       Vector3d probe;
-      if (GlobalPredict(in.position_mm, in.observed, m, &probe)) choice = Predictor::kGlobal;
+      if (GlobalPredict(*slot, m, &probe)) choice = Predictor::kGlobal;
     }
     const LocalModel& lm = tr.local;
     // The model must see the previous frame to continue the trajectory.
@@ -1043,11 +1180,19 @@ class SessionImpl final : public Session {
   std::shared_ptr<const Model> model_;
   MatrixXd basis_;
   VectorXd mean_;
+  MatrixXd gram_;                 // basis_' basis_, updated with it
+  uint64_t basis_version_ = 1;     // bumped whenever basis_ or mean_ changes
+  uint64_t reference_version_ = 1; // bumped whenever model_ (its reference shape) changes
   std::unique_ptr<Job> ready_job_;
   bool solve_outstanding_ = false;
   int64_t next_solve_at_ = 0;
   std::vector<Track> tracks_;
   SessionCounters counters_;
+  // The sanitised input of the recent frames again, contiguous (3M x capacity
+  // and M x capacity), for the window scans of the local fits.
+  int scan_capacity_ = 1;
+  MatrixXd scan_pos_;
+  Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic> scan_obs_;
 };
 
 }  // namespace

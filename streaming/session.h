@@ -107,6 +107,7 @@ struct SessionCounters {
   uint64_t global_fills = 0;      // ... from the global low-rank model
   uint64_t hold_fills = 0;        // ... carried with the rigid motion (no model fit)
   uint64_t rejected_fills = 0;    // model fills beyond physical reach, replaced by a carry
+  uint64_t local_fits = 0;        // local models fitted (the costly step of a fill)
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

@@ -1,17 +1,48 @@
 // Per-frame cost of the streaming engine (issue: per-frame work p99 under
-// 50 us for 41 markers, window 240, rank up to 20, on one core).
+// 50 us for 41 markers, window 240, rank up to 20, on one core; a replayed
+// 41-marker stream sustains at least 20,000 frames/s; window solves in the
+// background never raise the per-frame p99).
 //
-// BM_SessionPush: one Push (and the emission it triggers) on a synthetic body
-// of rigid segments with a rolling set of gaps, swept over marker count,
-// window length and rank cap. Background solves are run off the timed region
-// (as mendd runs them on another thread) so the figure is the per-frame path
-// alone. BM_WindowSolve: one background window solve.
+// Every benchmark here replays a whole recording through one Session per
+// iteration and times each frame's work on the session's thread on its own
+// (steady clock): Push, plus taking a due window solve (a copy of the window)
+// and adopting a finished one, which is what a mendd worker does per frame.
+// The counters are quantiles over every frame of every iteration:
+//   p50_us, p99_us, p999_us, max_us  per-frame work
+//   frames_per_s                     frames / (sum of per-frame work): the rate
+//                                    one core sustains through the engine
+// The reported Time is the per-frame work of one whole replay.
+//
+// Where the window solve runs ("solves" argument):
+//   0  inline on the session thread between frames, outside the timed region
+//      (the per-frame path alone; deterministic, as mend fill runs it)
+//   1  on a second thread at nice 10 while frames go on, adopted when it comes
+//      back (as mendd runs it: --solve-threads); this is the figure that shows
+//      whether background solves raise the per-frame tail.
+//
+// BM_SessionPush: synthetic body of rigid segments with rolling gaps, swept
+// over marker count (20-80), window length (120-1200) and rank cap (5-30).
+// BM_RecordingReplay: the bundled 41-marker CMU recording 85_02.c3d (120 Hz)
+// with a seeded occlusion protocol cut in, at the daemon's default timing
+// (window 10 s) and at window 240, lookahead 0 and 250 ms.
+// BM_WindowSolve: one background window solve.
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <map>
+#include <mutex>
 #include <random>
+#include <thread>
 
+#include "client/motion_io.h"
+#include "streaming/occlusion.h"
 #include "streaming/session.h"
 
 namespace mend::streaming {
@@ -46,39 +77,213 @@ Motion SyntheticBody(int frames, int markers, uint64_t seed) {
   return motion;
 }
 
+// One thread running window solves at low priority, one job at a time (the
+// Session has at most one outstanding).
+class BackgroundSolver {
+ public:
+  BackgroundSolver() : thread_([this] { Loop(); }) {}
+  ~BackgroundSolver() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  void Submit(std::unique_ptr<WindowSolveJob> job) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      todo_ = std::move(job);
+    }
+    cv_.notify_all();
+  }
+  std::unique_ptr<WindowSolveJob> TakeDone() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return std::move(done_);
+  }
+  // Waits for the job in flight (between iterations, untimed).
+  std::unique_ptr<WindowSolveJob> WaitDone() {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return !todo_ && !running_; });
+    return std::move(done_);
+  }
+
+ private:
+  void Loop() {
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+    std::unique_lock<std::mutex> lock(mu_);
+    for (;;) {
+      cv_.wait(lock, [&] { return stop_ || todo_; });
+      if (stop_) return;
+      std::unique_ptr<WindowSolveJob> job = std::move(todo_);
+      running_ = true;
+      lock.unlock();
+      job->Run();
+      lock.lock();
+      running_ = false;
+      done_ = std::move(job);
+      cv_.notify_all();
+    }
+  }
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::unique_ptr<WindowSolveJob> todo_, done_;
+  bool running_ = false;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+double Quantile(std::vector<double>* v, double q) {
+  if (v->empty()) return 0.0;
+  const size_t k = std::min(v->size() - 1, static_cast<size_t>(q * static_cast<double>(v->size())));
+  std::nth_element(v->begin(), v->begin() + static_cast<std::ptrdiff_t>(k), v->end());
+  return (*v)[k];
+}
+
+// Replays `motion` through a fresh session once per iteration; see the file
+// comment for what is timed and reported.
+void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptions& options,
+               bool background) {
+  StreamInfo info{"bench", "", motion.labels, motion.rate_hz, motion.skeleton};
+  auto session = Session::Create(info, options);
+  if (!session.ok()) {
+    state.SkipWithError(session.status().message().c_str());
+    return;
+  }
+  std::vector<Frame> frames;
+  frames.reserve(static_cast<size_t>(motion.frame_count()));
+  for (int f = 0; f < motion.frame_count(); ++f) frames.push_back(motion.FrameAt(f));
+  std::vector<double> per_frame_us;
+  per_frame_us.reserve(frames.size() * 4);
+  std::unique_ptr<BackgroundSolver> solver;
+  if (background) solver = std::make_unique<BackgroundSolver>();
+  std::vector<RepairedFrame> out;
+  out.reserve(4);
+  uint64_t published = 0;
+  uint64_t fills[6] = {0, 0, 0, 0, 0, 0};  // local, global, hold fills; solves adopted, late; local fits
+  using Clock = std::chrono::steady_clock;
+  for (auto _ : state) {
+    double replay_us = 0.0;
+    bool in_flight = false;
+    for (const Frame& frame : frames) {
+      out.clear();
+      const Clock::time_point t0 = Clock::now();
+      const Status st = (*session)->Push(frame, &out);
+      std::unique_ptr<WindowSolveJob> job;
+      if (background) {
+        if (in_flight) {
+          if (auto done = solver->TakeDone()) {
+            (*session)->AdoptWindowSolve(std::move(done));
+            in_flight = false;
+          }
+        }
+        if (!in_flight) {
+          if ((job = (*session)->TakeWindowSolve())) {
+            solver->Submit(std::move(job));
+            in_flight = true;
+          }
+        }
+      } else {
+        job = (*session)->TakeWindowSolve();
+      }
+      const double us = std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
+      if (job) {  // inline mode: run it untimed
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+      if (!st.ok()) {
+        state.SkipWithError(st.message().c_str());
+        return;
+      }
+      per_frame_us.push_back(us);
+      replay_us += us;
+      published += out.size();
+      benchmark::DoNotOptimize(out.data());
+    }
+    if (in_flight) {
+      if (auto done = solver->WaitDone()) (*session)->AdoptWindowSolve(std::move(done));
+    }
+    out.clear();
+    (*session)->Flush(&out);
+    published += out.size();
+    const SessionCounters& c = (*session)->counters();
+    fills[0] += c.local_fills;
+    fills[1] += c.global_fills;
+    fills[2] += c.hold_fills;
+    fills[3] += c.solves_adopted;
+    fills[4] += c.solves_late;
+    fills[5] += c.local_fits;
+    (*session)->Reset();
+    state.SetIterationTime(replay_us * 1e-6);
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(per_frame_us.size()));
+  double total = 0.0;
+  for (double us : per_frame_us) total += us;
+  state.counters["frames_per_s"] = total > 0 ? 1e6 * static_cast<double>(per_frame_us.size()) / total : 0.0;
+  state.counters["p50_us"] = Quantile(&per_frame_us, 0.50);
+  state.counters["p99_us"] = Quantile(&per_frame_us, 0.99);
+  state.counters["p999_us"] = Quantile(&per_frame_us, 0.999);
+  state.counters["max_us"] = per_frame_us.empty() ? 0.0 : *std::max_element(per_frame_us.begin(), per_frame_us.end());
+  state.counters["published"] = static_cast<double>(published) / std::max<double>(1.0, static_cast<double>(state.iterations()));
+  const double iterations = static_cast<double>(std::max<benchmark::IterationCount>(1, state.iterations()));
+  state.counters["local_fills"] = static_cast<double>(fills[0]) / iterations;
+  state.counters["global_fills"] = static_cast<double>(fills[1]) / iterations;
+  state.counters["hold_fills"] = static_cast<double>(fills[2]) / iterations;
+  state.counters["solves"] = static_cast<double>(fills[3]) / iterations;
+  state.counters["solves_late"] = static_cast<double>(fills[4]) / iterations;
+  state.counters["local_fits"] = static_cast<double>(fills[5]) / iterations;
+}
+
 void BM_SessionPush(benchmark::State& state) {
   const int markers = static_cast<int>(state.range(0));
   SessionOptions o;
   o.window_frames = static_cast<int>(state.range(1));
   o.max_rank = static_cast<int>(state.range(2));
   o.lookahead_frames = 0;
-  const int frames = 4000;
-  Motion motion = SyntheticBody(frames, markers, 7);
-  StreamInfo info{"bench", "", motion.labels, 120.0, {}};
-  auto session = Session::Create(info, o);
-  if (!session.ok()) {
-    state.SkipWithError(session.status().message().c_str());
-    return;
-  }
-  std::vector<RepairedFrame> out;
-  int f = 0;
-  for (auto _ : state) {
-    out.clear();
-    benchmark::DoNotOptimize((*session)->Push(motion.FrameAt(f % frames), &out));
-    state.PauseTiming();
-    if (auto job = (*session)->TakeWindowSolve()) {
-      job->Run();
-      (*session)->AdoptWindowSolve(std::move(job));
-    }
-    if (++f % frames == 0) (*session)->Reset();
-    state.ResumeTiming();
-  }
-  state.SetItemsProcessed(state.iterations());
+  static std::map<int, Motion> bodies;
+  auto it = bodies.find(markers);
+  if (it == bodies.end()) it = bodies.emplace(markers, SyntheticBody(2400, markers, 7)).first;
+  RunReplay(state, it->second, o, state.range(3) != 0);
 }
 BENCHMARK(BM_SessionPush)
-    ->ArgNames({"markers", "window", "rank"})
-    ->ArgsProduct({{20, 41, 80}, {120, 240, 1200}, {5, 20, 30}})
-    ->Unit(benchmark::kMicrosecond);
+    ->ArgNames({"markers", "window", "rank", "solves"})
+    ->ArgsProduct({{20, 41, 80}, {120, 240, 1200}, {5, 20, 30}, {0}})
+    ->Args({41, 240, 20, 1})
+    ->Args({41, 1200, 20, 1})
+    ->Args({80, 1200, 30, 1})
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond);
+
+// 85_02.c3d with a protocol cut in (seed 1). range(0): protocol index
+// (short, long, burst, edge, flicker); range(1): window frames; range(2):
+// lookahead frames; range(3): solves mode.
+void BM_RecordingReplay(benchmark::State& state) {
+  static Result<Motion> truth = client::ReadMotion(std::string(MEND_SOURCE_DIR) + "/data/85_02.c3d");
+  if (!truth.ok()) {
+    state.SkipWithError(truth.status().message().c_str());
+    return;
+  }
+  const auto protocol = AllOcclusionProtocols().at(static_cast<size_t>(state.range(0)));
+  Motion cut = *truth;
+  auto mask = CutOcclusions(truth->observed, truth->rate_hz, protocol, 1);
+  if (!mask.ok()) {
+    state.SkipWithError(mask.status().message().c_str());
+    return;
+  }
+  cut.observed = *mask;
+  SessionOptions o;
+  o.window_frames = static_cast<int>(state.range(1));
+  o.lookahead_frames = static_cast<int>(state.range(2));
+  state.SetLabel(std::string(OcclusionProtocolName(protocol)) + ", " +
+                 std::to_string(cut.marker_count()) + " markers, " + std::to_string(cut.frame_count()) + " frames");
+  RunReplay(state, cut, o, state.range(3) != 0);
+}
+BENCHMARK(BM_RecordingReplay)
+    ->ArgNames({"protocol", "window", "lookahead", "solves"})
+    ->ArgsProduct({{0, 1, 2, 4}, {240, 1200}, {0, 30}, {0, 1}})
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond);
 
 void BM_WindowSolve(benchmark::State& state) {
   const int markers = static_cast<int>(state.range(0));
