@@ -1,9 +1,12 @@
 #include "streaming/solvers/gap_bridge.h"
 
 #include <algorithm>
+#include <utility>
 #include <cmath>
 #include <cstdio>
 #include <vector>
+
+#include "streaming/solvers/spline_interpolation.h"
 
 namespace mend::streaming::solvers {
 
@@ -22,6 +25,80 @@ struct Gap {
   int left0 = 0, left1 = -1;   // held-out frames on the left (left0..left1), empty if left1 < left0
   int right0 = 0, right1 = -1;
 };
+
+// Cubic spline (not-a-knot) of marker m through its observed frames in
+// [lo, hi] except `skip0..skip1`, evaluated at frames first..last into *fill
+// (rows first..last, 3 columns). False with fewer than 2 knots on the span or
+// when first..last is not between knots.
+bool LocalSpline(const Eigen::MatrixXd& x, const Mask& observed, int m, int lo, int hi, int skip0, int skip1, int first,
+                 int last, Eigen::MatrixX3d* fill) {
+  const int frames = static_cast<int>(x.rows());
+  lo = std::max(0, lo);
+  hi = std::min(frames - 1, hi);
+  std::vector<int> knots;
+  for (int f = lo; f <= hi; ++f)
+    if (observed(f, m) && (f < skip0 || f > skip1)) knots.push_back(f);
+  if (knots.size() < 2 || knots.front() >= first || knots.back() <= last) return false;
+  const int t0 = knots.front();
+  Eigen::VectorXd t(static_cast<Eigen::Index>(knots.size()));
+  Eigen::MatrixXd y(static_cast<Eigen::Index>(knots.size()), 3);
+  for (size_t i = 0; i < knots.size(); ++i) {
+    t(static_cast<Eigen::Index>(i)) = knots[i] - t0;
+    y.row(static_cast<Eigen::Index>(i)) = x.block<1, 3>(knots[i], 3 * m);
+  }
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(knots.back() - t0 + 1, 3);
+  SplineFillBetweenKnots(t, y, SplineOptions::EndCondition::kNotAKnot, &out);
+  fill->resize(last - first + 1, 3);
+  for (int f = first; f <= last; ++f) fill->row(f - first) = out.row(f - t0);
+  return true;
+}
+
+// Mean squared 3D miss of LocalSpline on up to 8 synthetic gaps of `length`
+// frames cut into marker m's observed runs nearest to frames first..last;
+// negative when no run is long enough.
+double SplineBacktest(const Eigen::MatrixXd& x, const Mask& observed, int m, int first, int last, int length,
+                      int span) {
+  const int frames = static_cast<int>(x.rows());
+  // Observed runs, by distance from the gap.
+  std::vector<std::pair<int, int>> runs;
+  for (int f = 0; f < frames;) {
+    if (!observed(f, m)) {
+      ++f;
+      continue;
+    }
+    const int s = f;
+    while (f < frames && observed(f, m)) ++f;
+    runs.push_back({s, f - 1});
+  }
+  auto distance = [&](const std::pair<int, int>& r) {
+    return r.second < first ? first - r.second : (r.first > last ? r.first - last : 0);
+  };
+  std::stable_sort(runs.begin(), runs.end(),
+                   [&](const auto& a, const auto& b) { return distance(a) < distance(b); });
+  constexpr int kCuts = 8;
+  double sum = 0;
+  int cuts = 0;
+  Eigen::MatrixX3d fill;
+  for (const auto& [s, e] : runs) {
+    // Cuts c..c+length-1 strictly inside the run, one observed frame kept on
+    // each side, spaced by length + 2, starting at the end facing the gap.
+    const int lo = s + 1, hi = e - length;  // range of c
+    if (hi < lo) continue;
+    const bool from_end = e < first;
+    for (int i = 0; cuts < kCuts; ++i) {
+      const int c = from_end ? hi - i * (length + 2) : lo + i * (length + 2);
+      if (c < lo || c > hi) break;
+      if (!LocalSpline(x, observed, m, c - span, c + length - 1 + span, c, c + length - 1, c, c + length - 1, &fill))
+        continue;
+      double miss = 0;
+      for (int f = c; f < c + length; ++f) miss += (fill.row(f - c) - x.block<1, 3>(f, 3 * m)).squaredNorm();
+      sum += miss / length;
+      ++cuts;
+    }
+    if (cuts >= kCuts) break;
+  }
+  return cuts ? sum / cuts : -1.0;
+}
 
 }  // namespace
 
@@ -133,9 +210,50 @@ Status GapBridgeSolver::SolveImpl(const WindowProblem& problem, WindowSolution* 
       out->completed_mm.block<1, 3>(f, 3 * g.marker) += r;
     }
   }
+  // 4. Fusion with the spline, gap by gap (see the header).
+  int fused = 0;
+  if (options_.fuse_spline) {
+    // e_B^2 per marker: the mean squared residual of the model at its
+    // held-out frames (what the model misses next to a gap, before the
+    // correction; pooled over the marker's gap sides, over all markers when
+    // the marker has none). The correction removes its offset, not its
+    // variation inside the gap, so this is deliberately the raw miss.
+    Eigen::VectorXd ss = Eigen::VectorXd::Zero(markers), count = Eigen::VectorXd::Zero(markers);
+    auto add_side = [&](int m, int f0, int f1) {
+      for (int f = f0; f <= f1; ++f) {
+        ss(m) += (x.block<1, 3>(f, 3 * m) - z.block<1, 3>(f, 3 * m)).squaredNorm();
+        count(m) += 1;
+      }
+    };
+    for (const Gap& g : gaps) {
+      add_side(g.marker, g.left0, g.left1);
+      add_side(g.marker, g.right0, g.right1);
+    }
+    const double pooled = count.sum() > 0 ? ss.sum() / count.sum() : -1.0;
+    Eigen::MatrixX3d spline;
+    for (const Gap& g : gaps) {
+      if (g.first == 0 || g.last == frames - 1) continue;  // a spline would hold a value here
+      const double var_b = count(g.marker) > 0 ? ss(g.marker) / count(g.marker) : pooled;
+      if (!(var_b >= 0)) continue;
+      const int length = g.last - g.first + 1;
+      const int span = 3 * length + 30;
+      const double var_s = SplineBacktest(x, observed, g.marker, g.first, g.last, length, span);
+      if (!(var_s >= 0)) continue;
+      if (!LocalSpline(x, observed, g.marker, g.first - span, g.last + span, g.first, g.last, g.first, g.last,
+                       &spline))
+        continue;
+      const double wb = 1.0 / (var_b + 1e-6), ws = 1.0 / (var_s + 1e-6);
+      for (int f = g.first; f <= g.last; ++f) {
+        auto b = out->completed_mm.block<1, 3>(f, 3 * g.marker);
+        b = (wb * b + ws * spline.row(f - g.first)) / (wb + ws);
+      }
+      ++fused;
+    }
+  }
   RestoreObserved(x, observed, &out->completed_mm);
-  char note[96];
-  std::snprintf(note, sizeof note, "bridge: %d of %zu gaps corrected from their ends", bridged, gaps.size());
+  char note[128];
+  std::snprintf(note, sizeof note, "bridge: %d of %zu gaps corrected from their ends, %d fused with a spline", bridged,
+                gaps.size(), fused);
   out->summary.notes += (out->summary.notes.empty() ? "" : "; ") + std::string(note);
   return Status::Ok();
 }

@@ -26,6 +26,22 @@
 // the offline counterpart of the session's residual bridging (session.h).
 // Held-out frames are restored to their observed values on output.
 //
+// 4. (fuse_spline, on by default) Where a gap has observations on both sides,
+//    the corrected fill B is fused with a cubic spline S through the marker's
+//    own observations, by inverse-variance weights measured per gap:
+//      fill = (B / e_B^2 + S / e_S^2) / (1 / e_B^2 + 1 / e_S^2),
+//    e_S^2: mean squared 3D miss of the same spline on synthetic gaps of the
+//      same length cut into the marker's observed runs nearest the gap (up to
+//      8 cuts; the spline is local: the observed frames within 3 gap lengths
+//      plus 30 of the cut);
+//    e_B^2: the variance of the model's held-out residuals around their side
+//      means, pooled over the marker's gaps: the frame-to-frame part of the
+//      model's error that a linear correction cannot remove.
+//    A gap of a few frames, which its neighbours in time pin down, thus leans
+//    on the spline (flicker), a long one on the model, whose error does not
+//    grow with the gap as the spline's does. Without a measurable e_S (no
+//    observed run long enough) or e_B, the gap keeps B.
+//
 // Holding out costs the inner model some data. A frame keeps at least
 // min_visible markers, and a marker at least keep_fraction of its observed
 // frames; gap sides that would break either are not held out (the gap is then
@@ -48,6 +64,7 @@ struct GapBridgeOptions {
   // of a long gap the model alone (an offset at a gap end says little about
   // the marker a second later). 0 = no fading.
   double decay_frames = 30.0;
+  bool fuse_spline = true;  // step 4 (param bridge_fuse)
   Status Validate() const;
 };
 

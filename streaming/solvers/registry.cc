@@ -92,7 +92,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   SolverParams generic_params;
   for (const char* k : {"rigid", "rigid_passes", "rigid_weighted", "rigid_weight_floor_mm", "rigid_gappy_weight", "bones",
                         "bones_rounds", "trajectory_frames", "trajectory_stride", "bridge", "bridge_frames",
-                        "bridge_keep", "bridge_min_visible", "bridge_decay_frames"}) {
+                        "bridge_keep", "bridge_min_visible", "bridge_decay_frames", "bridge_fuse"}) {
     if (auto it = own.find(k); it != own.end()) {
       generic_params[k] = it->second;
       own.erase(it);
@@ -121,6 +121,7 @@ Result<std::unique_ptr<WindowSolver>> MakeSolver(const std::string& name, const 
   generic.Read("bridge_keep", &bridge_options.keep_fraction);
   generic.Read("bridge_min_visible", &bridge_options.min_visible);
   generic.Read("bridge_decay_frames", &bridge_options.decay_frames);
+  generic.Read("bridge_fuse", &bridge_options.fuse_spline);
   if (Status s = generic.Finish(); !s.ok()) return s;
   if (Status s = bridge_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());
   if (Status s = rigid_options.Validate(); !s.ok()) return Status::InvalidArgument(name + ": " + s.message());

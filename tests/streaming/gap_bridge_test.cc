@@ -2,6 +2,7 @@
 // every window solver, continuity at the gap ends, and better fills than the
 // inner solver where the window is not exactly low rank.
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -82,6 +83,33 @@ TEST(GapBridge, KeepsObservedEntriesAndImprovesShortGapsOfAnInexactModel) {
   EXPECT_LT(eb, 0.7 * ea) << "bridged " << eb << " mm vs " << ea << " mm";
   EXPECT_LT(MeanJump(b->completed_mm, mask), MeanJump(a->completed_mm, mask));
   EXPECT_NE(b->summary.notes.find("bridge:"), std::string::npos) << b->summary.notes;
+}
+
+TEST(GapBridge, SplineFusionTakesTheBetterFillOfEachGap) {
+  // Flicker on a smooth but not-quite-low-rank body: the spline pins a gap of
+  // a few frames down better than the model does, so the fused fill must beat
+  // the bridged model alone and come close to the spline; on long gaps of an
+  // exactly low-rank window (ExactLowRankStaysExact) the model's own misses
+  // are ~0 and it keeps the gap.
+  const Eigen::MatrixXd truth = NotQuiteLowRank(600, 20, 11);
+  const Mask mask = Flicker(600, 20, 12);
+  auto unfused = MakeSolver("soft_impute", {{"rigid", "0"}, {"bridge", "1"}, {"bridge_fuse", "0"}});
+  auto fused = MakeSolver("soft_impute", {{"rigid", "0"}, {"bridge", "1"}});
+  auto spline = MakeSolver("spline", {});
+  ASSERT_TRUE(unfused.ok() && fused.ok() && spline.ok());
+  auto u = (*unfused)->Solve(WindowProblem(truth, mask));
+  auto f = (*fused)->Solve(WindowProblem(truth, mask));
+  auto s = (*spline)->Solve(WindowProblem(truth, mask));
+  ASSERT_TRUE(u.ok() && f.ok() && s.ok());
+  ASSERT_TRUE(f->completed_mm.allFinite());
+  const double eu = MissingMeanError(u->completed_mm, truth, mask);
+  const double ef = MissingMeanError(f->completed_mm, truth, mask);
+  const double es = MissingMeanError(s->completed_mm, truth, mask);
+  EXPECT_LT(ef, 0.8 * eu) << "fused " << ef << " mm, bridged " << eu << " mm, spline " << es << " mm";
+  EXPECT_LT(ef, 1.25 * es) << "fused " << ef << " mm, spline " << es << " mm";
+  EXPECT_NE(f->summary.notes.find("fused with a spline"), std::string::npos) << f->summary.notes;
+  EXPECT_NE(u->summary.notes.find(", 0 fused with a spline"), std::string::npos) << u->summary.notes;
+  std::printf("GAPBRIDGE fused %.3f mm, bridged %.3f mm, spline %.3f mm\n", ef, eu, es);
 }
 
 TEST(GapBridge, ExactLowRankStaysExact) {
