@@ -22,6 +22,7 @@
 #include "client/subscriber.h"
 #include "client/tool/command.h"
 #include "client/tool/tool_util.h"
+#include "streaming/occlusion.h"
 #include "streaming/session_timing.h"
 
 namespace mend::tool {
@@ -32,7 +33,7 @@ using namespace std::chrono_literals;
 const char* kUsage =
     "usage: mend bench FILE (--daemon-binary PATH | --via INGEST --subscribe PUBLISH [--control EP])\n"
     "                  [--rate HZ] [--markers N] [--frames N] [--lookahead-ms N] [--warmup N]\n"
-    "                  [--daemon-options NAME=VALUE[,NAME=VALUE...]] [--json]\n"
+    "                  [--occlude PROTOCOL --seed N] [--daemon-options NAME=VALUE[,NAME=VALUE...]] [--json]\n"
     "\n"
     "Measures the latency mendd adds, end to end on loopback: starts its own mendd\n"
     "(--daemon-binary, on free loopback ports) or uses a running one (--via), replays FILE\n"
@@ -45,6 +46,8 @@ const char* kUsage =
     "  --frames N         frames to send, looping the recording (default: its length)\n"
     "  --lookahead-ms N   mendd's lookahead (with --daemon-binary; default 0)\n"
     "  --warmup N         leave the first N frames out of the figures (default 0)\n"
+    "  --occlude PROTOCOL cut simulated occlusions first (short, long, burst, edge,\n"
+    "                     flicker; --seed N, default 1), so mendd has gaps to fill\n"
     "  --daemon-options L more mendd settings (with --daemon-binary), e.g.\n"
     "                     frame-threads-nice=-10,workers=2\n"
     "  --json             one JSON object\n";
@@ -82,7 +85,7 @@ int RunBench(const Args& args) {
     return 0;
   }
   const auto unknown = args.Unknown({"daemon-binary", "via", "subscribe", "control", "rate",
-                                     "markers", "frames", "lookahead-ms", "warmup",
+                                     "markers", "frames", "lookahead-ms", "warmup", "occlude", "seed",
                                      "daemon-options", "json", "curve-server-key", "curve-key"});
   if (!unknown.empty()) return Fail("unknown flag " + unknown[0] + "\n\n" + kUsage, 2);
   if (args.positional().size() != 1) return Fail(std::string("expected one FILE\n\n") + kUsage, 2);
@@ -106,6 +109,21 @@ int RunBench(const Args& args) {
   if (markers < 1 || markers > 4096) return Fail("--markers must be in [1, 4096]", 2);
   if (frames < 1) return Fail("--frames must be >= 1", 2);
   if (warmup < 0 || warmup >= frames) return Fail("--warmup must be in [0, frames)", 2);
+  std::string occlusion_note;
+  if (auto protocol_name = args.Get("occlude")) {
+    const long long seed = args.GetInt("seed", 1, &error);
+    if (!error.empty()) return Fail(error, 2);
+    auto protocol = streaming::ParseOcclusionProtocol(*protocol_name);
+    if (!protocol.ok()) return Fail(protocol.status().message(), 2);
+    auto mask = streaming::CutOcclusions(loaded->observed, loaded->rate_hz, *protocol, static_cast<uint64_t>(seed));
+    if (!mask.ok()) return Fail(mask.status().message());
+    const long long cut = (loaded->observed && !mask->array()).count();
+    loaded->observed = *mask;
+    occlusion_note = "; occlusions '" + *protocol_name + "' seed " + std::to_string(seed) + ": " +
+                     std::to_string(cut) + " marker-frames cut";
+  } else if (args.Has("seed")) {
+    return Fail("--seed needs --occlude PROTOCOL", 2);
+  }
   const streaming::Motion motion = WithMarkers(*loaded, static_cast<int>(markers));
   const double described_rate = rate_hz > 0 ? rate_hz : motion.rate_hz;
 
@@ -296,6 +314,7 @@ int RunBench(const Args& args) {
                     ",\"markers\":" + std::to_string(markers) + ",\"rate_hz\":" + JsonNumber(rate_hz) +
                     ",\"lookahead_ms\":" + JsonNumber(lookahead_ms) +
                     ",\"lookahead_frames\":" + std::to_string(lookahead_frames) +
+                    ",\"occlusions\":" + JsonString(args.GetOr("occlude", "")) +
                     ",\"frames_sent\":" + std::to_string(frames) +
                     ",\"frames_received\":" + std::to_string(received) +
                     ",\"frames_measured\":" + std::to_string(samples.size()) +
@@ -309,10 +328,10 @@ int RunBench(const Args& args) {
     std::fputs(j.c_str(), stdout);
   } else {
     std::printf("machine: %s, %d cores\n", machine.cpu_model.c_str(), machine.cores);
-    std::printf("stream: %s, %lld markers, %lld frames at %s, lookahead %g ms (%d frames)\n",
+    std::printf("stream: %s, %lld markers, %lld frames at %s, lookahead %g ms (%d frames)%s\n",
                 args.positional()[0].c_str(), markers, frames,
                 rate_hz > 0 ? (JsonNumber(rate_hz) + " Hz").c_str() : "full speed", lookahead_ms,
-                lookahead_frames);
+                lookahead_frames, occlusion_note.c_str());
     std::printf("received %llu of %lld frames%s; throughput %.0f frames/s\n",
                 static_cast<unsigned long long>(received), frames, ended ? "" : " (no end of stream)",
                 throughput);

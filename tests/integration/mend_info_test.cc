@@ -1,38 +1,19 @@
 // `mend info` on the shared recordings prints the facts of
 // ../shared/data/README.md (the real tool binary, run as a child process).
-#include <sys/wait.h>
-
-#include <cstdio>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "tool_run.h"
+
 namespace {
 
-struct ToolRun {
-  int exit_code = -1;
-  std::string out;
-};
-
-ToolRun RunTool(const std::string& args) {
-  ToolRun r;
-  const std::string command = std::string(MEND_TOOL_PATH) + " " + args + " 2>&1";
-  FILE* p = ::popen(command.c_str(), "r");
-  if (!p) return r;
-  char buffer[4096];
-  size_t n;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), p)) > 0) r.out.append(buffer, n);
-  const int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using mend::testing::ExpectHas;
+using mend::testing::RunTool;
+using mend::testing::ToolRun;
 
 std::string Shared(const std::string& file) {
   return std::string(MEND_SOURCE_DIR) + "/../shared/data/" + file;
-}
-
-void ExpectHas(const std::string& out, const std::string& needle) {
-  EXPECT_NE(out.find(needle), std::string::npos) << "missing " << needle << " in\n" << out;
 }
 
 TEST(MendInfo, RollingRecordingGapReportMatchesTheDataReadme) {
