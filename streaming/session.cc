@@ -333,25 +333,27 @@ bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Ve
 }
 
 // The weighted normal equations of the local model over training frames
-// (pointer to the frame's 3M coordinates, weight), with P = number of
+// ((column in the marker-major `positions`, 3 x capacity rows per marker), weight), with P = number of
 // neighbours known at compile time: G = sum w A'A, h = sum w A'y,
 // yy = sum w |y|^2, wsum = sum w (frames whose design is degenerate skipped).
 template <int P>
-void AccumulateLocalNormal(const LocalModel& lm, int m, const std::vector<std::pair<const double*, double>>& rows,
-                           LocalNormalMatrix* g_out, LocalNormalVector* h_out, double* yy, double* wsum) {
+void AccumulateLocalNormal(const LocalModel& lm, int m, const MatrixXd& positions,
+                           const std::vector<std::pair<int, double>>& rows, LocalNormalMatrix* g_out,
+                           LocalNormalVector* h_out, double* yy, double* wsum) {
   Eigen::Matrix<double, P, P> g = Eigen::Matrix<double, P, P>::Zero();
   Eigen::Matrix<double, P, 1> h = Eigen::Matrix<double, P, 1>::Zero();
   Eigen::Matrix<double, 3, P> a;
-  int idx[P];
-  for (int i = 0; i < P; ++i) idx[i] = 3 * lm.neighbours[static_cast<size_t>(i)];
-  for (const auto& [x, w] : rows) {
-    const Vector3d n1 = Eigen::Map<const Vector3d>(x + idx[0]);
-    for (int i = 1; i < P; ++i) a.col(i - 1) = Eigen::Map<const Vector3d>(x + idx[i]) - n1;
+  const double* base[P];
+  for (int i = 0; i < P; ++i) base[i] = positions.col(lm.neighbours[static_cast<size_t>(i)]).data();
+  const double* own = positions.col(m).data();
+  for (const auto& [c, w] : rows) {
+    const Vector3d n1 = Eigen::Map<const Vector3d>(base[0] + 3 * c);
+    for (int i = 1; i < P; ++i) a.col(i - 1) = Eigen::Map<const Vector3d>(base[i] + 3 * c) - n1;
     const Vector3d e1 = a.col(0), e2 = a.col(1);
     const double len = e1.norm();
     if (!(len > 1e-9)) continue;
     a.col(P - 1) = e1.cross(e2) / len;
-    const Vector3d y = Eigen::Map<const Vector3d>(x + 3 * m) - n1;
+    const Vector3d y = Eigen::Map<const Vector3d>(own + 3 * c) - n1;
     const Eigen::Matrix<double, 3, P> wa = w * a;
     for (int j = 0; j < P; ++j) {
       for (int i = j; i < P; ++i) g(i, j) += wa.col(i).dot(a.col(j));  // lower triangle only
@@ -428,8 +430,8 @@ class SessionImpl final : public Session {
     next_solve_at_ = opt_.solve_first_frames;
     tracks_.assign(markers_, Track());
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
-    scan_pos_ = MatrixXd::Zero(3 * markers_, scan_capacity_);
-    scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(markers_, scan_capacity_);
+    scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
+    scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(scan_capacity_, markers_);
     basis_.resize(0, 0);
     mean_.resize(0);
     gram_.resize(0, 0);
@@ -461,8 +463,10 @@ class SessionImpl final : public Session {
     ++counters_.frames_in;
     {
       const int c = ScanColumn(pushed_);
-      scan_pos_.col(c) = slot.in.position_mm;
-      for (int m = 0; m < markers_; ++m) scan_obs_(m, c) = slot.in.observed[m];
+      for (int m = 0; m < markers_; ++m) {
+        scan_pos_.col(m).segment<3>(3 * c) = slot.in.position_mm.segment<3>(3 * m);
+        scan_obs_(c, m) = slot.in.observed[m];
+      }
     }
     TrackGlobal(slot);
     ring_.push_back(std::move(slot));
@@ -713,12 +717,11 @@ class SessionImpl final : public Session {
     pose_d2.reserve(static_cast<size_t>(pushed_ - first));
     for (int64_t s = first; s < pushed_; ++s) {
       const int c = ScanColumn(s);
-      if (!scan_obs_(m, c)) continue;
+      if (!scan_obs_(c, m)) continue;
       bool all = true;
-      for (int n : neighbours) all = all && scan_obs_(n, c);
+      for (int n : neighbours) all = all && scan_obs_(c, n);
       if (!all) continue;
-      const double* x = scan_pos_.col(c).data();
-      for (int i = 0; i < k; ++i) pts.col(i) = Eigen::Map<const Vector3d>(x + 3 * neighbours[i]);
+      for (int i = 0; i < k; ++i) pts.col(i) = scan_pos_.col(neighbours[i]).segment<3>(3 * c);
       double d2 = 0;
       int p = 0;
       for (int i = 0; i < k; ++i)
@@ -749,13 +752,13 @@ class SessionImpl final : public Session {
     LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
     LocalNormalVector h = LocalNormalVector::Zero(params);
     double wsum = 0, yy = 0;
-    std::vector<std::pair<const double*, double>> rows;
+    std::vector<std::pair<int, double>> rows;  // (scan column, weight)
     rows.reserve(candidates.size());
-    for (const Candidate& c : candidates) rows.push_back({scan_pos_.col(ScanColumn(c.index)).data(), c.weight});
+    for (const Candidate& c : candidates) rows.push_back({ScanColumn(c.index), c.weight});
     switch (params) {
 #define MEND_LOCAL_NORMAL_CASE(P) \
   case P:                        \
-    AccumulateLocalNormal<P>(lm, m, rows, &g, &h, &yy, &wsum); \
+    AccumulateLocalNormal<P>(lm, m, scan_pos_, rows, &g, &h, &yy, &wsum); \
     break;
       MEND_LOCAL_NORMAL_CASE(3)
       MEND_LOCAL_NORMAL_CASE(4)
@@ -1188,8 +1191,9 @@ class SessionImpl final : public Session {
   int64_t next_solve_at_ = 0;
   std::vector<Track> tracks_;
   SessionCounters counters_;
-  // The sanitised input of the recent frames again, contiguous (3M x capacity
-  // and M x capacity), for the window scans of the local fits.
+  // The sanitised input of the recent frames again, marker-major (3 capacity x
+  // M and capacity x M), for the window scans of the local fits: a fit reads
+  // its K + 1 markers' columns, not every frame's whole row.
   int scan_capacity_ = 1;
   MatrixXd scan_pos_;
   Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic> scan_obs_;

@@ -17,8 +17,11 @@
 //   0  inline on the session thread between frames, outside the timed region
 //      (the per-frame path alone; deterministic, as mend fill runs it)
 //   1  on a second thread at nice 10 while frames go on, adopted when it comes
-//      back (as mendd runs it: --solve-threads); this is the figure that shows
-//      whether background solves raise the per-frame tail.
+//      back (as mendd runs it: --solve-threads). A replay runs far faster than
+//      capture, so a solve not back by its adoption frame is waited for,
+//      untimed (mendd --late-solves wait): the engine then does the same work
+//      as in mode 0 and the two modes' tails compare the per-frame path alone
+//      against the per-frame path with a solve running on the other core.
 //
 // BM_SessionPush: synthetic body of rigid segments with rolling gaps, swept
 // over marker count (20-80), window length (120-1200) and rank cap (5-30).
@@ -166,8 +169,13 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   for (auto _ : state) {
     double replay_us = 0.0;
     bool in_flight = false;
+    uint64_t adopt_at = 0;
     for (const Frame& frame : frames) {
       out.clear();
+      if (background && in_flight && frame.sequence >= adopt_at) {  // untimed wait, see file comment
+        if (auto done = solver->WaitDone()) (*session)->AdoptWindowSolve(std::move(done));
+        in_flight = false;
+      }
       const Clock::time_point t0 = Clock::now();
       const Status st = (*session)->Push(frame, &out);
       std::unique_ptr<WindowSolveJob> job;
@@ -180,6 +188,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
         }
         if (!in_flight) {
           if ((job = (*session)->TakeWindowSolve())) {
+            adopt_at = job->adopt_at_frame();
             solver->Submit(std::move(job));
             in_flight = true;
           }
