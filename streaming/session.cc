@@ -415,7 +415,10 @@ struct Slot {
 class SessionImpl final : public Session {
  public:
   SessionImpl(StreamInfo info, SessionOptions options)
-      : info_(std::move(info)), opt_(std::move(options)), markers_(info_.marker_count()) {
+      : info_(std::move(info)),
+        opt_(std::move(options)),
+        markers_(info_.marker_count()),
+        offset_keep_(opt_.offset_decay_frames > 0 ? std::exp(-1.0 / opt_.offset_decay_frames) : 1.0) {
     Reset();
   }
 
@@ -1093,12 +1096,13 @@ class SessionImpl final : public Session {
       ++counters_.marker_filled;
     } else {
       // 2b. Predict: the model's residual at t-1 is carried on with its step
-      // halving every frame; with no model the marker moves rigidly with its
-      // nearest neighbours.
+      // halving every frame and fading towards the model with the time
+      // constant offset_decay_frames; with no model the marker moves rigidly
+      // with its nearest neighbours.
       Vector3d r0, r0m, pt;
       if (choice != Predictor::kNone && ResidualAt(choice, lm, m, t - 1, &r0) && PredictAt(choice, lm, m, t, &pt)) {
         const Vector3d v0 = ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
-        value = pt + r0 + 0.5 * v0;
+        value = pt + offset_keep_ * (r0 + 0.5 * v0);
         model_err = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
         (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
       } else {
@@ -1176,6 +1180,7 @@ class SessionImpl final : public Session {
   StreamInfo info_;
   SessionOptions opt_;
   int markers_;
+  double offset_keep_;  // per-frame factor of the carried offset (offset_decay_frames)
   std::deque<Slot> ring_;
   int64_t ring_base_ = 0;
   int64_t pushed_ = 0;
@@ -1223,6 +1228,7 @@ Status SessionOptions::Validate() const {
   if (lookahead_frames < 0) return bad("lookahead_frames", "must be >= 0");
   if (window_frames < 16) return bad("window_frames", "must be >= 16");
   if (lookahead_frames > window_frames) return bad("lookahead_frames", "must not exceed window_frames");
+  if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");

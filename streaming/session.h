@@ -25,7 +25,8 @@
 //      soft-impute window solve (survey Eq. 21, Alg. 2, Sec. 8.2) that runs off
 //      the per-frame path (WindowSolveJob).
 //   3. Continuity. The offset between the last published value of m and the
-//      model's value at the same frame is carried into the gap, and, once the
+//      model's value at the same frame is carried into the gap (fading with
+//      offset_decay_frames while m is predicted), and, once the
 //      lookahead sees m again at frame g, is blended linearly so the filled
 //      trajectory meets the observed one at g without a jump. A change of
 //      model mid-gap re-anchors the offset, so the output never jumps.
@@ -78,6 +79,13 @@ struct SessionOptions {
   // moves on); 0 = only when the neighbours change.
   int refit_interval_frames = 10;
   double ridge = 1e-6;            // relative ridge on the local normal equations
+  // A marker predicted from the past only carries the model's miss at its
+  // last known frame (continuity), fading towards the model alone as
+  // exp(-d / offset_decay_frames) with the frames d into the gap: a miss at
+  // the gap start says little about the marker a second later, when the body
+  // is in another pose. The same time constant as the offline gap bridge's
+  // decay_frames (0.25 s at 120 Hz). 0 = the offset never fades.
+  double offset_decay_frames = 30.0;
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

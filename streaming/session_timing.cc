@@ -25,6 +25,10 @@ Result<SessionOptions> SessionOptionsFromTiming(double rate_hz, const SessionTim
   options.lookahead_frames = FramesForMilliseconds(timing.lookahead_ms, rate_hz);
   options.window_frames =
       std::max({FramesForMilliseconds(timing.window_ms, rate_hz), options.lookahead_frames + 2, 16});
+  if (!std::isfinite(timing.offset_decay_ms) || timing.offset_decay_ms < 0)
+    return Status::InvalidArgument("offset_decay_ms must be >= 0 (got " +
+                                   std::to_string(timing.offset_decay_ms) + ")");
+  options.offset_decay_frames = timing.offset_decay_ms * rate_hz / 1000.0;
   if (Status s = options.Validate(); !s.ok()) return s;
   return options;
 }

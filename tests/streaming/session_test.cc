@@ -242,8 +242,35 @@ TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
   EXPECT_LT(MaxError(truth, filled->motion, 9, 300, 330), 50.0);
 }
 
+TEST(Session, OffsetAtTheGapStartFadesIntoTheModel) {
+  // The marker's last frames before a 1.5 s causal gap carry a transient
+  // 20 mm skin shift its segment mates do not show. Continuity carries it
+  // into the gap; with offset_decay_frames it fades and the fill from 0.5 s
+  // in is the rigid model again (within the bias the shifted frames leave in
+  // its fit); with 0 it never fades.
+  Motion truth = RigidBodies(600, 4, 120.0, 5);
+  Motion input = truth;
+  for (int f = 195; f < 200; ++f) input.position_mm(f, 3 * 6 + 2) += 20.0;
+  for (int f = 200; f < 380; ++f) input.observed(f, 6) = false;
+  SessionOptions fading = Options(0);
+  fading.neighbours = 3;
+  SessionOptions kept = fading;
+  kept.offset_decay_frames = 0;
+  auto a = FillByStreaming(input, fading);
+  auto b = FillByStreaming(input, kept);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_LT(MaxError(truth, a->motion, 6, 260, 380), 2.5);
+  EXPECT_GT(MaxError(truth, b->motion, 6, 260, 380), 15.0);
+  // No jump at the gap start either way: the first fill is within the
+  // shift of the last observation.
+  EXPECT_LT((a->motion.position_mm.block<1, 3>(200, 18) - input.position_mm.block<1, 3>(199, 18)).norm(), 30.0);
+}
+
 TEST(SessionOptions, ValidateNamesTheBadField) {
   SessionOptions o;
+  o.offset_decay_frames = -1;
+  EXPECT_NE(o.Validate().message().find("offset_decay_frames"), std::string::npos);
+  o = SessionOptions();
   o.neighbours = 1;
   EXPECT_NE(o.Validate().message().find("neighbours"), std::string::npos);
   o = SessionOptions();
