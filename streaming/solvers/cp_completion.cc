@@ -248,7 +248,14 @@ namespace {
 
 Result<std::unique_ptr<WindowSolver>> MakeCp(const std::string& name, const SolverParams& params, bool smooth) {
   CpOptions options;
-  if (smooth) options.smoothness = 1.0;
+  if (smooth) {
+    options.smoothness = 1.0;
+    // A smooth_cp sweep solves a block-tridiagonal system over the frames
+    // (O(F R^3)); 60 sweeps keep the whole 3990-frame HDM recording near half a
+    // minute at the automatic rank (it stops earlier when converged, and
+    // says so when not).
+    options.max_iterations = 60;
+  }
   ParamReader reader(name, params);
   reader.Read("rank", &options.rank);
   reader.Read("max_rank", &options.max_rank);

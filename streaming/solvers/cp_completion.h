@@ -65,7 +65,7 @@ struct CpOptions {
   double smoothness = 0.0;      // alpha (Eq. 34); 0 = plain CP (Eq. 33)
   double ridge = 1e-3;          // Tikhonov weight on the temporal rows, relative to the mean
                                 // eigenvalue of the basis Gram (shrinks ill-determined frames)
-  int max_iterations = 200;
+  int max_iterations = 200;     // smooth_cp's factory default: 60 (see MakeSmoothCpSolver)
   double tolerance = 1e-5;      // on the relative change of the completed window
   uint64_t seed = 1;            // factor initialisation
 
@@ -88,7 +88,8 @@ class CpCompletionSolver final : public WindowSolver {
 };
 
 // Registry factories. Parameters: rank, max_rank, energy, max_iterations,
-// tolerance, seed, and for smooth_cp also alpha (default 1.0).
+// tolerance, seed, and for smooth_cp also alpha (default 1.0; its
+// max_iterations defaults to 60, its sweeps costing O(F R^3)).
 Result<std::unique_ptr<WindowSolver>> MakeCpSolver(const SolverParams& params);
 Result<std::unique_ptr<WindowSolver>> MakeSmoothCpSolver(const SolverParams& params);
 
