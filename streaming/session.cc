@@ -857,15 +857,9 @@ class SessionImpl final : public Session {
     return s.emitted ? s.state[k] != MarkerState::kUnrecoverable : s.in.observed[k] != 0;
   }
   void FrameView(int64_t n, const VectorXd** pos, std::vector<uint8_t>* use) const {
-    const Slot& s = ring_[n - ring_base_];
+    *pos = &PositionsAt(n);
     use->resize(markers_);
-    if (s.emitted) {
-      *pos = &s.out;
-      for (int k = 0; k < markers_; ++k) (*use)[k] = s.state[k] != MarkerState::kUnrecoverable;
-    } else {
-      *pos = &s.in.position_mm;
-      for (int k = 0; k < markers_; ++k) (*use)[k] = s.in.observed[k];
-    }
+    for (int k = 0; k < markers_; ++k) (*use)[k] = UsableAt(n, k);
   }
 
   // The value predictor `p` gives marker m at frame n. kNone predicts 0 (so

@@ -22,7 +22,6 @@
 #include "client/subscriber.h"
 #include "client/tool/command.h"
 #include "client/tool/tool_util.h"
-#include "streaming/occlusion.h"
 #include "streaming/session_timing.h"
 
 namespace mend::tool {
@@ -113,14 +112,10 @@ int RunBench(const Args& args) {
   if (auto protocol_name = args.Get("occlude")) {
     const long long seed = args.GetInt("seed", 1, &error);
     if (!error.empty()) return Fail(error, 2);
-    auto protocol = streaming::ParseOcclusionProtocol(*protocol_name);
-    if (!protocol.ok()) return Fail(protocol.status().message(), 2);
-    auto mask = streaming::CutOcclusions(loaded->observed, loaded->rate_hz, *protocol, static_cast<uint64_t>(seed));
-    if (!mask.ok()) return Fail(mask.status().message());
-    const long long cut = (loaded->observed && !mask->array()).count();
-    loaded->observed = *mask;
-    occlusion_note = "; occlusions '" + *protocol_name + "' seed " + std::to_string(seed) + ": " +
-                     std::to_string(cut) + " marker-frames cut";
+    bool bad_name = false;
+    auto note = CutNamedOcclusions(*protocol_name, seed, &*loaded, &bad_name);
+    if (!note.ok()) return Fail(note.status().message(), bad_name ? 2 : 1);
+    occlusion_note = *note;
   } else if (args.Has("seed")) {
     return Fail("--seed needs --occlude PROTOCOL", 2);
   }

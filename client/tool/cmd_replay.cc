@@ -9,7 +9,6 @@
 #include "client/producer.h"
 #include "client/tool/command.h"
 #include "client/tool/tool_util.h"
-#include "streaming/occlusion.h"
 
 namespace mend::tool {
 namespace {
@@ -68,18 +67,12 @@ int RunReplay(const Args& args) {
   auto loaded = LoadRecording(path, args.Has("keep-unlabelled"));
   if (!loaded.ok()) return Fail(loaded.status().message());
   streaming::Motion motion = std::move(*loaded);
-  int64_t cut = 0;
   std::string occlusion_note;
   if (auto protocol_name = args.Get("occlude")) {
-    auto protocol = streaming::ParseOcclusionProtocol(*protocol_name);
-    if (!protocol.ok()) return Fail(protocol.status().message(), 2);
-    auto mask = streaming::CutOcclusions(motion.observed, motion.rate_hz, *protocol,
-                                         static_cast<uint64_t>(seed));
-    if (!mask.ok()) return Fail(mask.status().message());
-    cut = (motion.observed && !mask->array()).count();
-    motion.observed = *mask;
-    occlusion_note = "; occlusions '" + *protocol_name + "' seed " + std::to_string(seed) + ": " +
-                     std::to_string(cut) + " marker-frames cut";
+    bool bad_name = false;
+    auto note = CutNamedOcclusions(*protocol_name, seed, &motion, &bad_name);
+    if (!note.ok()) return Fail(note.status().message(), bad_name ? 2 : 1);
+    occlusion_note = *note;
   }
 
   streaming::StreamInfo info;

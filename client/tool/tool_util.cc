@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "client/motion_io.h"
+#include "streaming/occlusion.h"
 
 namespace mend::tool {
 
@@ -54,6 +55,22 @@ std::string JsonNumber(double v) {
   char buffer[64];
   std::snprintf(buffer, sizeof(buffer), "%.10g", v);
   return buffer;
+}
+
+Result<std::string> CutNamedOcclusions(const std::string& name, long long seed, streaming::Motion* motion,
+                                       bool* bad_name) {
+  *bad_name = false;
+  auto protocol = streaming::ParseOcclusionProtocol(name);
+  if (!protocol.ok()) {
+    *bad_name = true;
+    return protocol.status();
+  }
+  auto mask = streaming::CutOcclusions(motion->observed, motion->rate_hz, *protocol, static_cast<uint64_t>(seed));
+  if (!mask.ok()) return mask.status();
+  const long long cut = (motion->observed && !mask->array()).count();
+  motion->observed = *mask;
+  return "; occlusions '" + name + "' seed " + std::to_string(seed) + ": " + std::to_string(cut) +
+         " marker-frames cut";
 }
 
 Result<streaming::Motion> LoadRecording(const std::string& path, bool keep_unlabelled) {

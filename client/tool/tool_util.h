@@ -37,6 +37,13 @@ std::string JsonNumber(double v);  // null for NaN/inf
 // unlabelled '*N' channels (client/motion_io.h), like `mend info` and `eval`.
 Result<streaming::Motion> LoadRecording(const std::string& path, bool keep_unlabelled);
 
+// Cuts occlusion protocol `name` (seed) into motion->observed, as `mend replay
+// --occlude` and `mend bench --occlude` do, and returns the note they print
+// ("; occlusions 'long' seed 1: 3042 marker-frames cut"). Errors: an unknown
+// protocol (*bad_name set) or a recording too small for it.
+Result<std::string> CutNamedOcclusions(const std::string& name, long long seed, streaming::Motion* motion,
+                                       bool* bad_name);
+
 // "85_02" for ".../85_02.c3d".
 std::string StreamIdForPath(const std::string& path);
 
