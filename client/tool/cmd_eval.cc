@@ -168,6 +168,7 @@ int RunEval(const Args& args) {
     if (key == "neighbours") options->neighbours = static_cast<int>(v);
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;
     else if (key == "ridge") options->ridge = v;
+    else if (key == "offset_decay_frames") options->offset_decay_frames = v;
     else if (key == "pose_bandwidth") options->pose_bandwidth = v;
     else if (key == "refit_interval_frames") options->refit_interval_frames = static_cast<int>(v);
     else if (key == "max_rank") options->max_rank = static_cast<int>(v);
