@@ -23,8 +23,6 @@ using Eigen::VectorXd;
 constexpr int kMaxTrainingFrames = 240;   // bounds the cost of one local fit
 constexpr int kMinTrainingFrames = 8;
 constexpr int kMinCoObserved = 10;        // pair statistics need this many shared frames
-constexpr int kMaxFitsPerFrame = 8;       // compute budget per frame (see deadline_missed)
-constexpr int kMaxRefitsPerFrame = 2;     // periodic refits only while fewer fits ran this frame
 
 Vector3d Point(const VectorXd& p, int m) { return p.segment<3>(3 * m); }
 
@@ -53,15 +51,46 @@ struct Model {
   int iterations = 0;
 };
 
-// The window snapshot a job works on.
+// The sanitised input of consecutive frames, row per frame, in the layout a
+// window solve reads. A session fills one chunk at a time and seals it when
+// full or when a solve takes the window; a sealed chunk is immutable and
+// shared by the session and any job that needs it, so taking a window solve
+// copies pointers, not the window (the copy would land on the per-frame path).
+struct FrameChunk {
+  static constexpr int kCapacity = 32;
+  int64_t first = 0;  // frame number of row 0
+  int rows = 0;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> positions;  // kCapacity x 3M
+  Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> observed;  // kCapacity x M
+};
+
+// The window snapshot a job works on: frames [first, end) of the chunks.
 struct Snapshot {
-  MatrixXd positions;      // W x 3M
-  Mask observed;           // W x M
+  std::vector<std::shared_ptr<const FrameChunk>> chunks;
+  int64_t first = 0;
+  int64_t end = 0;
+  int markers = 0;
   VectorXd reference;      // previous reference (may be empty)
   std::vector<uint8_t> reference_known;
   MatrixXd basis;          // warm start (may be empty)
   VectorXd mean;
 };
+
+// The snapshot's frames as a W x 3M matrix and a W x M mask.
+void MaterialiseWindow(const Snapshot& snap, MatrixXd* x, Mask* obs) {
+  const int rows = static_cast<int>(snap.end - snap.first);
+  x->resize(rows, 3 * snap.markers);
+  obs->resize(rows, snap.markers);
+  for (const auto& chunk : snap.chunks) {
+    const int64_t lo = std::max(snap.first, chunk->first);
+    const int64_t hi = std::min(snap.end, chunk->first + chunk->rows);
+    for (int64_t f = lo; f < hi; ++f) {
+      const int r = static_cast<int>(f - snap.first), c = static_cast<int>(f - chunk->first);
+      x->row(r) = chunk->positions.row(c);
+      for (int m = 0; m < snap.markers; ++m) (*obs)(r, m) = chunk->observed(c, m) != 0;
+    }
+  }
+}
 
 // Iterative Procrustes: aligns each frame's visible markers to a reference,
 // then makes the reference the mean aligned shape. Returns per-frame transforms.
@@ -233,8 +262,9 @@ class Job final : public WindowSolveJob {
       : snapshot_(std::move(snapshot)), options_(std::move(options)), adopt_at_(adopt_at) {}
 
   void Run() override {
-    const MatrixXd& x = snapshot_.positions;
-    const Mask& obs = snapshot_.observed;
+    MatrixXd x;
+    Mask obs;
+    MaterialiseWindow(snapshot_, &x, &obs);
     const int frames = static_cast<int>(x.rows());
     const int markers = static_cast<int>(obs.cols());
     auto model = std::make_shared<Model>();
@@ -304,6 +334,7 @@ struct LocalModel {
   VectorXd coef;
   double rms_mm = 0;
   bool valid = false;
+  bool quick = false;  // fitted on a short span for want of budget: refit when there is
 };
 
 // Design rows of the local model for positions p (3 x P block). Sizes are
@@ -425,6 +456,8 @@ class SessionImpl final : public Session {
   void Reset() override {
     ring_.clear();
     ring_base_ = 0;
+    chunks_.clear();
+    open_chunk_.reset();
     pushed_ = 0;
     emitted_ = 0;
     model_.reset();
@@ -471,6 +504,7 @@ class SessionImpl final : public Session {
         scan_obs_(c, m) = slot.in.observed[m];
       }
     }
+    AppendToChunk(slot.in);
     TrackGlobal(slot);
     ring_.push_back(std::move(slot));
     ++pushed_;
@@ -487,15 +521,12 @@ class SessionImpl final : public Session {
   std::unique_ptr<WindowSolveJob> TakeWindowSolve() override {
     if (solve_outstanding_ || ready_job_ || pushed_ < next_solve_at_ || ring_.size() < 2) return nullptr;
     Snapshot snap;
-    const int64_t first = std::max<int64_t>(ring_base_, pushed_ - opt_.window_frames);
-    const int rows = static_cast<int>(pushed_ - first);
-    snap.positions.resize(rows, 3 * markers_);
-    snap.observed.resize(rows, markers_);
-    for (int r = 0; r < rows; ++r) {
-      const Slot& s = ring_[first - ring_base_ + r];
-      snap.positions.row(r) = s.in.position_mm.transpose();
-      for (int m = 0; m < markers_; ++m) snap.observed(r, m) = s.in.observed[m] != 0;
-    }
+    SealChunk();
+    snap.first = std::max<int64_t>(ring_base_, pushed_ - opt_.window_frames);
+    snap.end = pushed_;
+    snap.markers = markers_;
+    for (const auto& chunk : chunks_)
+      if (chunk->first + chunk->rows > snap.first) snap.chunks.push_back(chunk);
     if (model_) {
       snap.reference = model_->reference;
       snap.reference_known = model_->reference_known;
@@ -534,6 +565,29 @@ class SessionImpl final : public Session {
   // Column of frame n in scan_pos_ / scan_obs_ (valid for the last
   // window + lookahead + 2 frames, all a local fit reads).
   int ScanColumn(int64_t n) const { return static_cast<int>(n % scan_capacity_); }
+
+  // The window solve's copy of the input (see FrameChunk): frame `in` goes
+  // into the open chunk, which is sealed when full; chunks wholly before the
+  // window are dropped (a job still holding one keeps it alive).
+  void AppendToChunk(const Frame& in) {
+    if (!open_chunk_) {
+      open_chunk_ = std::make_shared<FrameChunk>();
+      open_chunk_->first = pushed_;
+      open_chunk_->positions.resize(FrameChunk::kCapacity, 3 * markers_);
+      open_chunk_->observed.resize(FrameChunk::kCapacity, markers_);
+    }
+    FrameChunk& c = *open_chunk_;
+    c.positions.row(c.rows) = in.position_mm.transpose();
+    for (int m = 0; m < markers_; ++m) c.observed(c.rows, m) = in.observed[m];
+    ++c.rows;
+    if (c.rows == FrameChunk::kCapacity) SealChunk();
+    const int64_t first = pushed_ + 1 - opt_.window_frames;
+    while (!chunks_.empty() && chunks_.front()->first + chunks_.front()->rows <= first) chunks_.pop_front();
+  }
+  void SealChunk() {
+    if (open_chunk_ && open_chunk_->rows > 0) chunks_.push_back(std::move(open_chunk_));
+    open_chunk_.reset();
+  }
 
   void AdoptIfDue() {
     if (ready_job_ && static_cast<uint64_t>(pushed_) >= ready_job_->adopt_at_frame()) {
@@ -684,8 +738,11 @@ class SessionImpl final : public Session {
   }
 
   // Fits the local model of m on the window, weighting frames near t.
-  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t) {
+  // span > 0: a quick fit, on the frames within `span` of t only (see
+  // SessionOptions::quick_fit_frames).
+  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
     LocalModel lm;
+    lm.quick = span > 0;
     lm.neighbours = neighbours;
     if (neighbours.size() < 3) return lm;
     // The neighbours' shape at t (their pairwise distances), to weigh
@@ -715,10 +772,11 @@ class SessionImpl final : public Session {
     };
     std::vector<Candidate> candidates;
     std::vector<double> pose_d2;
-    const int64_t first = std::max<int64_t>(ring_base_, t - opt_.window_frames);
-    candidates.reserve(static_cast<size_t>(pushed_ - first));
-    pose_d2.reserve(static_cast<size_t>(pushed_ - first));
-    for (int64_t s = first; s < pushed_; ++s) {
+    const int64_t first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
+    const int64_t end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
+    candidates.reserve(static_cast<size_t>(end - first));
+    pose_d2.reserve(static_cast<size_t>(end - first));
+    for (int64_t s = first; s < end; ++s) {
       const int c = ScanColumn(s);
       if (!scan_obs_(c, m)) continue;
       bool all = true;
@@ -992,6 +1050,7 @@ class SessionImpl final : public Session {
       if (At(s).in.observed[m]) back = s;
 
     Predictor choice = Predictor::kNone;
+    bool deferred = false;
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
       // Neighbours seen now, and where the marker returns, so the model can
@@ -1020,24 +1079,37 @@ class SessionImpl final : public Session {
         // this frame has already spent its refit budget (the refits of markers
         // that vanished together are spread over the following frames).
         const bool stale_only = tr.local.valid && tr.local.neighbours == nb && !same && !gap_start;
-        if (same || (stale_only && *fits >= kMaxRefitsPerFrame)) {
+        const bool full_budget = *fits < opt_.max_fits_per_frame;
+        const bool quick_budget = *fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
+        if (same && !(tr.local.quick && full_budget && *fits < opt_.max_refits_per_frame)) {
+          choice = Predictor::kLocal;
+        } else if (stale_only && *fits >= opt_.max_refits_per_frame) {
           choice = Predictor::kLocal;
         } else if (failed_recently) {
           if (current_usable) choice = Predictor::kLocal;  // keep the model we have
-        } else if (*fits < kMaxFitsPerFrame) {
+        } else if (quick_budget) {
           ++*fits;
           ++counters_.local_fits;
-          candidate = FitLocal(m, nb, t);
+          if (!full_budget) ++counters_.quick_fits;
+          candidate = FitLocal(m, nb, t, full_budget ? 0 : opt_.quick_fit_frames);
           if (candidate.valid) {
             choice = Predictor::kLocal;
             tr.failed_at = -1;
           } else {
-            tr.failed_neighbours = nb;
-            tr.failed_at = t;
+            if (full_budget) {  // a quick fit may fail for want of frames a full one has
+              tr.failed_neighbours = nb;
+              tr.failed_at = t;
+            }
             if (current_usable) choice = Predictor::kLocal;  // keep the model we have
           }
+          if (!full_budget) slot->deadline_missed = true;
         } else {
+          // Over budget: the current model if it still applies, else the
+          // marker is carried with its neighbours for this frame (one frame's
+          // carry misses by far less than the global model; the model the
+          // next frame fits takes over from the carried value).
           slot->deadline_missed = true;
+          deferred = true;
           if (current_usable) choice = Predictor::kLocal;
         }
       }
@@ -1046,7 +1118,7 @@ class SessionImpl final : public Session {
       tr.local = std::move(candidate);
       tr.fitted_at = t;
     }
-    if (choice == Predictor::kNone && opt_.method != SessionMethod::kHold) {
+    if (choice == Predictor::kNone && !deferred && opt_.method != SessionMethod::kHold) {
       Vector3d probe;
       if (GlobalPredict(*slot, m, &probe)) choice = Predictor::kGlobal;
     }
@@ -1177,6 +1249,8 @@ class SessionImpl final : public Session {
   double offset_keep_;  // per-frame factor of the carried offset (offset_decay_frames)
   std::deque<Slot> ring_;
   int64_t ring_base_ = 0;
+  std::deque<std::shared_ptr<const FrameChunk>> chunks_;  // sealed, oldest first
+  std::shared_ptr<FrameChunk> open_chunk_;                // being filled
   int64_t pushed_ = 0;
   int64_t emitted_ = 0;
   std::shared_ptr<const Model> model_;
@@ -1226,6 +1300,11 @@ Status SessionOptions::Validate() const {
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");
+  if (max_fits_per_frame < 1) return bad("max_fits_per_frame", "must be >= 1");
+  if (max_quick_fits_per_frame < 0) return bad("max_quick_fits_per_frame", "must be >= 0");
+  if (quick_fit_frames < 4) return bad("quick_fit_frames", "must be >= 4");
+  if (max_refits_per_frame < 0 || max_refits_per_frame > max_fits_per_frame)
+    return bad("max_refits_per_frame", "must be in [0, max_fits_per_frame]");
   if (max_rank < 1) return bad("max_rank", "must be >= 1");
   if (!(energy_kept > 0 && energy_kept <= 1)) return bad("energy_kept", "must be in (0, 1]");
   if (!(grouse_step >= 0 && grouse_step <= 1)) return bad("grouse_step", "must be in [0, 1]");

@@ -79,6 +79,22 @@ struct SessionOptions {
   // moves on); 0 = only when the neighbours change.
   int refit_interval_frames = 10;
   double ridge = 1e-6;            // relative ridge on the local normal equations
+  // Compute budget of one emitted frame. A local fit (a weighted scan of the
+  // window, the costly step of a fill) runs in full while fewer than
+  // max_fits_per_frame fits ran this frame; after that, up to
+  // max_quick_fits_per_frame more run as quick fits, on the frames within
+  // quick_fit_frames of the frame being filled only (about half the cost at
+  // window 240, a fifth at 1200), and are refitted in full on a later frame
+  // with budget to spare. Periodic refits run only while fewer than
+  // max_refits_per_frame fits ran. A marker over budget keeps its current
+  // model, else the global one; a frame that needed a quick fit or went over
+  // budget is flagged deadline_missed. Markers that vanish together (a burst)
+  // then cost a few full fits per frame instead of one fit each at once, at no
+  // loss of accuracy measured (see README, "Cost").
+  int max_fits_per_frame = 3;
+  int max_refits_per_frame = 2;
+  int max_quick_fits_per_frame = 2;
+  int quick_fit_frames = 60;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
   // exp(-d / offset_decay_frames) with the frames d into the gap: a miss at
@@ -116,6 +132,7 @@ struct SessionCounters {
   uint64_t hold_fills = 0;        // ... carried with the rigid motion (no model fit)
   uint64_t rejected_fills = 0;    // model fills beyond physical reach, replaced by a carry
   uint64_t local_fits = 0;        // local models fitted (the costly step of a fill)
+  uint64_t quick_fits = 0;        // ... of them quick fits, for want of budget (max_fits_per_frame)
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

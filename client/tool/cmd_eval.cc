@@ -169,6 +169,10 @@ int RunEval(const Args& args) {
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;
     else if (key == "ridge") options->ridge = v;
     else if (key == "offset_decay_frames") options->offset_decay_frames = v;
+    else if (key == "max_fits_per_frame") options->max_fits_per_frame = static_cast<int>(v);
+    else if (key == "max_refits_per_frame") options->max_refits_per_frame = static_cast<int>(v);
+    else if (key == "max_quick_fits_per_frame") options->max_quick_fits_per_frame = static_cast<int>(v);
+    else if (key == "quick_fit_frames") options->quick_fit_frames = static_cast<int>(v);
     else if (key == "pose_bandwidth") options->pose_bandwidth = v;
     else if (key == "refit_interval_frames") options->refit_interval_frames = static_cast<int>(v);
     else if (key == "max_rank") options->max_rank = static_cast<int>(v);

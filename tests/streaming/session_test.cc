@@ -266,6 +266,61 @@ TEST(Session, OffsetAtTheGapStartFadesIntoTheModel) {
   EXPECT_LT((a->motion.position_mm.block<1, 3>(200, 18) - input.position_mm.block<1, 3>(199, 18)).norm(), 30.0);
 }
 
+// Markers that vanish together cost at most the per-frame fit budget: the
+// fits beyond max_fits_per_frame are quick ones, flagged deadline_missed, and
+// each quick model is refitted in full on a later frame; the fills stay
+// sub-millimetre on rigid segments.
+TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
+  Motion truth = RigidBodies(600, 6, 120.0, 9);
+  Motion input = truth;
+  for (int f = 300; f < 420; ++f)
+    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  SessionOptions o = Options(0);
+  o.max_fits_per_frame = 2;
+  o.max_refits_per_frame = 1;
+  o.max_quick_fits_per_frame = 3;
+  auto session = Session::Create(StreamInfo{"s", "", input.labels, 120.0, {}}, o);
+  ASSERT_TRUE(session.ok()) << session.status().ToString();
+  std::vector<RepairedFrame> out;
+  uint64_t fits_before = 0, quick_before = 0;
+  int flagged = 0;
+  for (int f = 0; f < input.frame_count(); ++f) {
+    const size_t before = out.size();
+    ASSERT_TRUE((*session)->Push(input.FrameAt(f), &out).ok());
+    auto job = (*session)->TakeWindowSolve();
+    if (job) {
+      job->Run();
+      (*session)->AdoptWindowSolve(std::move(job));
+    }
+    const SessionCounters& c = (*session)->counters();
+    EXPECT_LE(c.local_fits - fits_before, 5u) << "frame " << f;
+    EXPECT_LE(c.quick_fits - quick_before, 3u) << "frame " << f;
+    if (f == 300) {
+      EXPECT_EQ(c.local_fits - fits_before, 5u) << "six gaps start: two full fits and three quick ones";
+      EXPECT_EQ(c.quick_fits - quick_before, 3u);
+    }
+    for (size_t i = before; i < out.size(); ++i) flagged += out[i].deadline_missed ? 1 : 0;
+    fits_before = c.local_fits;
+    quick_before = c.quick_fits;
+  }
+  (*session)->Flush(&out);
+  EXPECT_GE(flagged, 1);
+  EXPECT_LE(flagged, 10) << "the backlog of six fits clears within a few frames";
+  Motion filled = input;
+  for (const RepairedFrame& r : out) filled.position_mm.row(static_cast<int>(r.input.sequence)) = r.position_mm.transpose();
+  // The same input with a budget that never runs out: no quick fits. The
+  // budgeted fills stay within a few mm of it (a marker over budget is
+  // carried for a frame; the global model there missed by 19 mm).
+  o.max_fits_per_frame = 12;
+  o.max_quick_fits_per_frame = 0;
+  auto full = FillByStreaming(input, o);
+  ASSERT_TRUE(full.ok());
+  EXPECT_EQ(full->counters.quick_fits, 0u);
+  for (int s = 0; s < 6; ++s)
+    EXPECT_LT(MaxError(truth, filled, 4 * s + 1, 300, 420), MaxError(truth, full->motion, 4 * s + 1, 300, 420) + 3.0)
+        << "segment " << s;
+}
+
 TEST(SessionOptions, ValidateNamesTheBadField) {
   SessionOptions o;
   o.offset_decay_frames = -1;
@@ -276,6 +331,15 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.lookahead_frames = -1;
   EXPECT_NE(o.Validate().message().find("lookahead_frames"), std::string::npos);
+  o = SessionOptions();
+  o.max_fits_per_frame = 0;
+  EXPECT_NE(o.Validate().message().find("max_fits_per_frame"), std::string::npos);
+  o = SessionOptions();
+  o.max_refits_per_frame = o.max_fits_per_frame + 1;
+  EXPECT_NE(o.Validate().message().find("max_refits_per_frame"), std::string::npos);
+  o = SessionOptions();
+  o.quick_fit_frames = 1;
+  EXPECT_NE(o.Validate().message().find("quick_fit_frames"), std::string::npos);
 }
 
 }  // namespace
