@@ -644,9 +644,13 @@ class SessionImpl final : public Session {
     // Ridge: the basis columns have unit norm over 3M entries, so a frame
     // seeing a share q of the markers gives g eigenvalues around q; 1e-2
     // keeps a frame that sees few markers from extrapolating wildly.
-    MatrixXd g = gram_;
+    // Scratch members (coef_*_): this runs for every frame the model looks
+    // at, and their storage is kept between calls.
+    MatrixXd& g = coef_g_;
+    g = gram_;
     g.diagonal().array() += 1e-2;
-    VectorXd d = VectorXd::Zero(3 * markers_);
+    VectorXd& d = coef_d_;
+    d.setZero(3 * markers_);
     int used = 0;
     for (int m = 0; m < markers_; ++m) {
       if (use[m]) {
@@ -658,8 +662,9 @@ class SessionImpl final : public Session {
       }
     }
     if (used < 3) return false;
-    const VectorXd h = basis_.transpose() * d;
-    *w = g.ldlt().solve(h);
+    coef_h_.noalias() = basis_.transpose() * d;
+    coef_ldlt_.compute(g);
+    *w = coef_ldlt_.solve(coef_h_);
     return true;
   }
 
@@ -670,9 +675,11 @@ class SessionImpl final : public Session {
     if (!GlobalView(s)) return;
     const Frame& f = s.in;
     const VectorXd& aligned = s.aligned;
-    const VectorXd w = s.global_w;
-    const VectorXd p = basis_ * w;
-    VectorXd r = VectorXd::Zero(3 * markers_);
+    const VectorXd& w = s.global_w;  // not touched below (basis_ changes, s does not)
+    VectorXd& p = track_p_;           // scratch members, kept between frames
+    p.noalias() = basis_ * w;
+    VectorXd& r = track_r_;
+    r.setZero(3 * markers_);
     for (int m = 0; m < markers_; ++m)
       if (f.observed[m])
         r.segment<3>(3 * m) = aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m) - p.segment<3>(3 * m);
@@ -680,9 +687,12 @@ class SessionImpl final : public Session {
     if (rn < 1e-9 || pn < 1e-9 || wn < 1e-12) return;
     const double theta = opt_.grouse_step * std::atan(rn / pn);
     // U' = U + a b': Gram' = Gram + (U'a) b' + b (U'a)' + (a'a) b b'.
-    const VectorXd a = (std::cos(theta) - 1.0) * p / pn + std::sin(theta) * r / rn;
-    const VectorXd b = w / wn;
-    const VectorXd ua = basis_.transpose() * a;
+    VectorXd& a = track_a_;
+    a = (std::cos(theta) - 1.0) * p / pn + std::sin(theta) * r / rn;
+    VectorXd& b = track_b_;
+    b = w / wn;
+    VectorXd& ua = track_ua_;
+    ua.noalias() = basis_.transpose() * a;
     gram_.noalias() += ua * b.transpose() + b * ua.transpose() + a.squaredNorm() * (b * b.transpose());
     basis_.noalias() += a * b.transpose();
     ++basis_version_;
@@ -749,15 +759,18 @@ class SessionImpl final : public Session {
     // training frames by pose similarity as well as by time: a marker across
     // a joint from its neighbours is best modelled from frames where the
     // joint was bent the same way (nonlocal self-similarity).
-    const VectorXd* now;
-    std::vector<uint8_t> use;
-    FrameView(t, &now, &use);
+    const VectorXd* now = &PositionsAt(t);
     const int k = static_cast<int>(neighbours.size());
+    // The vectors below are scratch members (fit_*_), kept between fits so a
+    // fit does not go to the heap.
     // Squared distances now, and 1 / (2 L) per pair: a training frame's
     // distance change |a-b| - L is taken as (|a-b|^2 - L^2) / (2 L), exact to
     // first order and free of square roots (this loop runs over the window
     // for every fit).
-    std::vector<double> shape_now2, inv_2l;
+    std::vector<double>& shape_now2 = fit_shape_now2_;
+    std::vector<double>& inv_2l = fit_inv_2l_;
+    shape_now2.clear();
+    inv_2l.clear();
     for (int i = 0; i < k; ++i)
       for (int j = i + 1; j < k; ++j) {
         const double l2 = (Point(*now, neighbours[i]) - Point(*now, neighbours[j])).squaredNorm();
@@ -765,13 +778,10 @@ class SessionImpl final : public Session {
         inv_2l.push_back(l2 > 1e-18 ? 0.5 / std::sqrt(l2) : 0.0);
       }
     Eigen::Matrix<double, 3, kMaxLocalParams> pts;
-    struct Candidate {
-      double score;   // larger is better
-      double weight;
-      int64_t index;
-    };
-    std::vector<Candidate> candidates;
-    std::vector<double> pose_d2;
+    std::vector<Candidate>& candidates = fit_candidates_;
+    std::vector<double>& pose_d2 = fit_pose_d2_;
+    candidates.clear();
+    pose_d2.clear();
     const int64_t first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
     const int64_t end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
     candidates.reserve(static_cast<size_t>(end - first));
@@ -795,7 +805,8 @@ class SessionImpl final : public Session {
       candidates.push_back({0.0, 0.0, s});
     }
     if (static_cast<int>(candidates.size()) < kMinTrainingFrames) return lm;
-    std::vector<double> sorted = pose_d2;
+    std::vector<double>& sorted = fit_sorted_;
+    sorted.assign(pose_d2.begin(), pose_d2.end());
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 4, sorted.end());
     const double h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
     for (size_t i = 0; i < candidates.size(); ++i) {
@@ -813,8 +824,8 @@ class SessionImpl final : public Session {
     LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
     LocalNormalVector h = LocalNormalVector::Zero(params);
     double wsum = 0, yy = 0;
-    std::vector<std::pair<int, double>> rows;  // (scan column, weight)
-    rows.reserve(candidates.size());
+    std::vector<std::pair<int, double>>& rows = fit_rows_;  // (scan column, weight)
+    rows.clear();
     for (const Candidate& c : candidates) rows.push_back({ScanColumn(c.index), c.weight});
     switch (params) {
 #define MEND_LOCAL_NORMAL_CASE(P) \
@@ -1257,6 +1268,19 @@ class SessionImpl final : public Session {
   MatrixXd basis_;
   VectorXd mean_;
   MatrixXd gram_;                 // basis_' basis_, updated with it
+  mutable MatrixXd coef_g_;       // GlobalCoefficients' scratch
+  mutable VectorXd coef_d_, coef_h_;
+  mutable Eigen::LDLT<MatrixXd> coef_ldlt_;
+  VectorXd track_p_, track_r_, track_a_, track_b_, track_ua_;  // TrackGlobal's scratch
+  // FitLocal's scratch.
+  struct Candidate {
+    double score;  // larger is better
+    double weight;
+    int64_t index;
+  };
+  std::vector<double> fit_shape_now2_, fit_inv_2l_, fit_pose_d2_, fit_sorted_;
+  std::vector<Candidate> fit_candidates_;
+  std::vector<std::pair<int, double>> fit_rows_;
   uint64_t basis_version_ = 1;     // bumped whenever basis_ or mean_ changes
   uint64_t reference_version_ = 1; // bumped whenever model_ (its reference shape) changes
   std::unique_ptr<Job> ready_job_;
