@@ -522,7 +522,7 @@ class SessionImpl final : public Session {
     if (solve_outstanding_ || ready_job_ || pushed_ < next_solve_at_ || ring_.size() < 2) return nullptr;
     Snapshot snap;
     SealChunk();
-    snap.first = std::max<int64_t>(ring_base_, pushed_ - opt_.window_frames);
+    snap.first = SolveWindowFirst();
     snap.end = pushed_;
     snap.markers = markers_;
     for (const auto& chunk : chunks_)
@@ -567,8 +567,8 @@ class SessionImpl final : public Session {
   int ScanColumn(int64_t n) const { return static_cast<int>(n % scan_capacity_); }
 
   // The window solve's copy of the input (see FrameChunk): frame `in` goes
-  // into the open chunk, which is sealed when full; chunks wholly before the
-  // window are dropped (a job still holding one keeps it alive).
+  // into the open chunk, which is sealed when full. Trim() drops the chunks
+  // wholly before the window (a job still holding one keeps it alive).
   void AppendToChunk(const Frame& in) {
     if (!open_chunk_) {
       open_chunk_ = std::make_shared<FrameChunk>();
@@ -581,8 +581,6 @@ class SessionImpl final : public Session {
     for (int m = 0; m < markers_; ++m) c.observed(c.rows, m) = in.observed[m];
     ++c.rows;
     if (c.rows == FrameChunk::kCapacity) SealChunk();
-    const int64_t first = pushed_ + 1 - opt_.window_frames;
-    while (!chunks_.empty() && chunks_.front()->first + chunks_.front()->rows <= first) chunks_.pop_front();
   }
   void SealChunk() {
     if (open_chunk_ && open_chunk_->rows > 0) chunks_.push_back(std::move(open_chunk_));
@@ -614,7 +612,12 @@ class SessionImpl final : public Session {
       ring_.pop_front();
       ++ring_base_;
     }
+    const int64_t first = SolveWindowFirst();
+    while (!chunks_.empty() && chunks_.front()->first + chunks_.front()->rows <= first) chunks_.pop_front();
   }
+
+  // First frame of the window a solve taken now would cover.
+  int64_t SolveWindowFirst() const { return std::max<int64_t>(ring_base_, pushed_ - opt_.window_frames); }
 
   // --- global model -------------------------------------------------------
   // Aligns the markers of p with mask `use` to the reference. False when fewer
@@ -1090,9 +1093,12 @@ class SessionImpl final : public Session {
         // this frame has already spent its refit budget (the refits of markers
         // that vanished together are spread over the following frames).
         const bool stale_only = tr.local.valid && tr.local.neighbours == nb && !same && !gap_start;
+        // A quick model is refitted in full as soon as the frame has refit
+        // budget left (max_refits_per_frame <= max_fits_per_frame).
+        const bool refit_quick = tr.local.quick && *fits < opt_.max_refits_per_frame;
         const bool full_budget = *fits < opt_.max_fits_per_frame;
         const bool quick_budget = *fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
-        if (same && !(tr.local.quick && full_budget && *fits < opt_.max_refits_per_frame)) {
+        if (same && !refit_quick) {
           choice = Predictor::kLocal;
         } else if (stale_only && *fits >= opt_.max_refits_per_frame) {
           choice = Predictor::kLocal;

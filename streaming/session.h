@@ -83,14 +83,15 @@ struct SessionOptions {
   // window, the costly step of a fill) runs in full while fewer than
   // max_fits_per_frame fits ran this frame; after that, up to
   // max_quick_fits_per_frame more run as quick fits, on the frames within
-  // quick_fit_frames of the frame being filled only (about half the cost at
-  // window 240, a fifth at 1200), and are refitted in full on a later frame
-  // with budget to spare. Periodic refits run only while fewer than
-  // max_refits_per_frame fits ran. A marker over budget keeps its current
-  // model, else the global one; a frame that needed a quick fit or went over
+  // quick_fit_frames of the frame being filled only (a cost in proportion:
+  // 121 frames scanned against 270 at window 240, lookahead 30), refitted in
+  // full on a later frame with budget to spare. Periodic refits run only
+  // while fewer than max_refits_per_frame fits ran. A marker over budget
+  // keeps its current model if it applies, else it is carried with its
+  // neighbours for that frame; a frame that needed a quick fit or went over
   // budget is flagged deadline_missed. Markers that vanish together (a burst)
-  // then cost a few full fits per frame instead of one fit each at once, at no
-  // loss of accuracy measured (see README, "Cost").
+  // then cost a few full fits per frame instead of one fit each at once, at
+  // no loss of accuracy measured (see README, "Cost").
   int max_fits_per_frame = 3;
   int max_refits_per_frame = 2;
   int max_quick_fits_per_frame = 2;
