@@ -973,9 +973,10 @@ class SessionImpl final : public Session {
     return true;
   }
 
-  // Backtest of "predictor + residual Hermite" over gaps of h frames, on the
-  // marker's own recent history: cut the middle of h-frame spans where it was
-  // seen, interpolate the residual from the ends, and measure the miss.
+  // Backtest of "predictor + interpolated residual" over gaps of h frames, on
+  // the marker's own recent history: cut the middle of h-frame spans where it
+  // was seen, interpolate the residual from the ends as the bridge does
+  // (InterpolateResidual), and measure the miss.
   // Returns the mean miss (mm), or +inf without enough spans.
   double Backtest(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t h) const {
     const int64_t first = std::max<int64_t>(ring_base_ + 1, t - opt_.window_frames);
@@ -993,25 +994,54 @@ class SessionImpl final : public Session {
           !ResidualAt(p, lm, m, a + half, &mid))
         continue;
       if (!At(a).in.observed[m] || !At(a + h).in.observed[m] || !At(a + half).in.observed[m]) continue;
-      const double u = double(half) / double(h), u2 = u * u, u3 = u2 * u;
-      const Vector3d guess = (2 * u3 - 3 * u2 + 1) * r0 + (u3 - 2 * u2 + u) * double(h) * (r0 - r0m) +
-                             (-2 * u3 + 3 * u2) * r1 + (u3 - u2) * double(h) * (r1p - r1);
+      const Vector3d guess = InterpolateResidual(p, r0, r0 - r0m, r1, r1p - r1, double(h), double(half));
       sum += (guess - mid).norm();
       ++n;
     }
     return n >= 3 ? sum / n : std::numeric_limits<double>::infinity();
   }
 
-  // Cubic Hermite from (t-1: value r0, step v0) to (b: value r1, step v1),
-  // evaluated one frame after t-1.
-  static Vector3d HermiteNext(const Vector3d& r0, const Vector3d& v0, const Vector3d& r1, const Vector3d& v1,
-                              double h) {
-    const double u = 1.0 / h, u2 = u * u, u3 = u2 * u;
+
+  // Cubic Hermite from (0: value r0, step v0) to (h: value r1, step v1),
+  // evaluated s frames after 0.
+  static Vector3d Hermite(const Vector3d& r0, const Vector3d& v0, const Vector3d& r1, const Vector3d& v1,
+                          double h, double s) {
+    const double u = s / h, u2 = u * u, u3 = u2 * u;
     return (2 * u3 - 3 * u2 + 1) * r0 + (u3 - 2 * u2 + u) * h * v0 + (-2 * u3 + 3 * u2) * r1 + (u3 - u2) * h * v1;
   }
 
+  // sinh(x) / sinh(y) for 0 <= x <= y, y > 0, without overflow.
+  static double SinhRatio(double x, double y) {
+    if (y < 20.0) return std::sinh(x) / std::sinh(y);
+    return std::exp(x - y) * (1.0 - std::exp(-2.0 * x)) / (1.0 - std::exp(-2.0 * y));
+  }
+
+  // The interpolated residual of predictor p, s frames after frame 0 (value
+  // r0, step v0) on the way to frame h (value r1, step v1), 0 < s < h.
+  // Plain interpolation (kNone, whose residual is the trajectory itself) and
+  // any span of at most bridge_hermite_frames: the cubic Hermite, which
+  // continues the step at both ends. A model's residual over a longer span:
+  // the conditional mean of an Ornstein-Uhlenbeck process with the time
+  // constant offset_decay_frames (tau) pinned at both ends,
+  //   r(s) = [a sinh((h - s) / tau) + r1 sinh(s / tau)] / sinh(h / tau),
+  // from a = r0 + v0 / 2 on the first frame (half the last step carried on,
+  // as a predicted marker does) and from r0 beyond it. The residual's own step
+  // is noise at that range: carried over a long span, as the Hermite does, it
+  // drifts the fill by about 0.15 h |v0|. For h >> tau the first frame is
+  // exactly the predicted path (e^{-1/tau} a), for h << tau (or tau = 0, no
+  // fading) the bridge is linear, and it is Markov: re-anchored every frame on
+  // the value just published, it stays on the same curve.
+  Vector3d InterpolateResidual(Predictor p, const Vector3d& r0, const Vector3d& v0, const Vector3d& r1,
+                               const Vector3d& v1, double h, double s) const {
+    if (p == Predictor::kNone || h <= opt_.bridge_hermite_frames) return Hermite(r0, v0, r1, v1, h, s);
+    const Vector3d a = s <= 1.0 ? Vector3d(r0 + 0.5 * v0) : r0;
+    const double tau = opt_.offset_decay_frames;
+    if (!(tau > 0)) return a + (r1 - a) * (s / h);
+    return SinhRatio((h - s) / tau, h / tau) * a + SinhRatio(s / tau, h / tau) * r1;
+  }
+
   // Predictor p's fill of m at t when the marker returns at `back`: the
-  // residual x - p is interpolated by a cubic Hermite from the published
+  // residual x - p is interpolated (InterpolateResidual) from the published
   // trajectory at t-1 (value and step) to the observation at back (value and
   // step), so the fill meets both sides without a jump. False if p cannot
   // predict at t-1, t or back.
@@ -1022,7 +1052,7 @@ class SessionImpl final : public Session {
     const double h = double(back - (t - 1));
     const Vector3d v0 = ResidualAt(p, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d((r1 - r0) / h);
     const Vector3d v1 = ResidualAt(p, lm, m, back + 1, &r1p) ? Vector3d(r1p - r1) : Vector3d((r1 - r0) / h);
-    *value = pt + HermiteNext(r0, v0, r1, v1, h);
+    *value = pt + InterpolateResidual(p, r0, v0, r1, v1, h, 1.0);
     return true;
   }
 
@@ -1327,6 +1357,7 @@ Status SessionOptions::Validate() const {
   if (window_frames < 16) return bad("window_frames", "must be >= 16");
   if (lookahead_frames > window_frames) return bad("lookahead_frames", "must not exceed window_frames");
   if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");
+  if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");

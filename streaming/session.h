@@ -27,9 +27,13 @@
 //   3. Continuity. The offset between the last published value of m and the
 //      model's value at the same frame is carried into the gap (fading with
 //      offset_decay_frames while m is predicted), and, once the
-//      lookahead sees m again at frame g, is blended linearly so the filled
-//      trajectory meets the observed one at g without a jump. A change of
-//      model mid-gap re-anchors the offset, so the output never jumps.
+//      lookahead sees m again at frame g, is bridged to the offset there so
+//      the filled trajectory meets the observed one at g without a jump:
+//      over a span longer than bridge_hermite_frames as the mean of an
+//      Ornstein-Uhlenbeck process pinned at both ends (time constant
+//      offset_decay_frames), over the last bridge_hermite_frames by a cubic
+//      Hermite that also matches the step at g. A change of model mid-gap
+//      re-anchors the offset, so the output never jumps.
 //
 // Threading: a Session is not thread safe; one thread (or strand) owns it. The
 // only work meant for another thread is WindowSolveJob::Run(), which touches
@@ -103,6 +107,14 @@ struct SessionOptions {
   // is in another pose. The same time constant as the offline gap bridge's
   // decay_frames (0.25 s at 120 Hz). 0 = the offset never fades.
   double offset_decay_frames = 30.0;
+  // A gap whose return the lookahead sees is bridged by a cubic Hermite
+  // (which carries the step at both ends) over its last this many frames only;
+  // before that the model's offset follows the pinned Ornstein-Uhlenbeck mean
+  // (see session.cc, InterpolateResidual): a residual's step says nothing a
+  // quarter second on, and the Hermite carried it across the whole span.
+  // 1/8 s at 120 Hz: above the 1-10 frame runs of flicker. 0 = never Hermite
+  // for a model's residual (plain interpolation always is).
+  double bridge_hermite_frames = 15.0;
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

@@ -29,6 +29,10 @@ Result<SessionOptions> SessionOptionsFromTiming(double rate_hz, const SessionTim
     return Status::InvalidArgument("offset_decay_ms must be >= 0 (got " +
                                    std::to_string(timing.offset_decay_ms) + ")");
   options.offset_decay_frames = timing.offset_decay_ms * rate_hz / 1000.0;
+  if (!std::isfinite(timing.bridge_hermite_ms) || timing.bridge_hermite_ms < 0)
+    return Status::InvalidArgument("bridge_hermite_ms must be >= 0 (got " +
+                                   std::to_string(timing.bridge_hermite_ms) + ")");
+  options.bridge_hermite_frames = timing.bridge_hermite_ms * rate_hz / 1000.0;
   if (Status s = options.Validate(); !s.ok()) return s;
   return options;
 }

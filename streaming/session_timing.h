@@ -17,11 +17,12 @@ struct SessionTiming {
   double window_ms = 10000.0;  // history the models learn from (1200 frames at 120 Hz)
   std::string method = "local";  // ParseSessionMethod names
   double offset_decay_ms = 250.0;  // SessionOptions::offset_decay_frames, in time (0 = never fades)
+  double bridge_hermite_ms = 125.0;  // SessionOptions::bridge_hermite_frames, in time
 };
 
 // frames = round(ms * rate_hz / 1000); the window is at least lookahead + 2
-// frames and at least 16; the offset decay is ms * rate_hz / 1000 frames (not
-// rounded). Every other option keeps its SessionOptions default.
+// frames and at least 16; the offset decay and the Hermite span of a bridge
+// are ms * rate_hz / 1000 frames (not rounded). Every other option keeps its SessionOptions default.
 // Errors (InvalidArgument naming the field): rate_hz not finite or <= 0,
 // negative or non-finite milliseconds, an unknown method, or options that fail
 // SessionOptions::Validate().

@@ -169,6 +169,7 @@ int RunEval(const Args& args) {
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;
     else if (key == "ridge") options->ridge = v;
     else if (key == "offset_decay_frames") options->offset_decay_frames = v;
+    else if (key == "bridge_hermite_frames") options->bridge_hermite_frames = v;
     else if (key == "max_fits_per_frame") options->max_fits_per_frame = static_cast<int>(v);
     else if (key == "max_refits_per_frame") options->max_refits_per_frame = static_cast<int>(v);
     else if (key == "max_quick_fits_per_frame") options->max_quick_fits_per_frame = static_cast<int>(v);

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "streaming/occlusion.h"
+#include "streaming/session_timing.h"
 
 namespace mend::streaming {
 namespace {
@@ -266,6 +267,37 @@ TEST(Session, OffsetAtTheGapStartFadesIntoTheModel) {
   EXPECT_LT((a->motion.position_mm.block<1, 3>(200, 18) - input.position_mm.block<1, 3>(199, 18)).norm(), 30.0);
 }
 
+// A long gap whose return the lookahead sees from its first frame. The
+// marker's last frames carry a transient skin wobble (an offset growing 1 mm
+// a frame) its segment mates do not show. The bridge lets the offset fade
+// into the model and meets the return; a cubic Hermite over the whole span
+// (bridge_hermite_frames beyond the gap) carries the wobble's step on and
+// bulges by about 0.15 x 240 frames x 1 mm mid-gap.
+TEST(Session, LongBridgeDoesNotCarryTheResidualStepAcrossTheGap) {
+  Motion truth = RigidBodies(700, 4, 120.0, 5);
+  Motion input = truth;
+  for (int f = 190; f < 200; ++f) input.position_mm(f, 3 * 6) += 1.0 * (f - 189);
+  for (int f = 200; f < 440; ++f) input.observed(f, 6) = false;
+  SessionOptions o = Options(250);
+  o.window_frames = 300;
+  o.neighbours = 3;
+  SessionOptions hermite = o;
+  hermite.bridge_hermite_frames = 1e6;
+  auto a = FillByStreaming(input, o);
+  auto b = FillByStreaming(input, hermite);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->states[300][6], MarkerState::kFilled);
+  EXPECT_LT(MaxError(truth, a->motion, 6, 260, 400), 3.0);
+  EXPECT_GT(MaxError(truth, b->motion, 6, 260, 400), 15.0);
+  // Both meet the return without a jump.
+  for (const auto* f : {&*a, &*b}) {
+    const Eigen::Vector3d last_fill = f->motion.position_mm.block<1, 3>(439, 18).transpose();
+    const Eigen::Vector3d back = truth.position_mm.block<1, 3>(440, 18).transpose();
+    const Eigen::Vector3d step_true = back - truth.position_mm.block<1, 3>(439, 18).transpose();
+    EXPECT_LT((back - last_fill - step_true).norm(), 2.0);
+  }
+}
+
 // Markers that vanish together cost at most the per-frame fit budget: the
 // fits beyond max_fits_per_frame are quick ones, flagged deadline_missed, and
 // each quick model is refitted in full on a later frame; the fills stay
@@ -326,6 +358,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o.offset_decay_frames = -1;
   EXPECT_NE(o.Validate().message().find("offset_decay_frames"), std::string::npos);
   o = SessionOptions();
+  o.bridge_hermite_frames = -1;
+  EXPECT_NE(o.Validate().message().find("bridge_hermite_frames"), std::string::npos);
+  o = SessionOptions();
   o.neighbours = 1;
   EXPECT_NE(o.Validate().message().find("neighbours"), std::string::npos);
   o = SessionOptions();
@@ -340,6 +375,20 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.quick_fit_frames = 1;
   EXPECT_NE(o.Validate().message().find("quick_fit_frames"), std::string::npos);
+}
+
+TEST(SessionTiming, TimeConstantsBecomeFramesAtTheStreamRate) {
+  SessionTiming t;
+  t.lookahead_ms = 250;
+  auto o = SessionOptionsFromTiming(175.0, t);
+  ASSERT_TRUE(o.ok());
+  EXPECT_EQ(o->lookahead_frames, 44);
+  EXPECT_DOUBLE_EQ(o->offset_decay_frames, 43.75);
+  EXPECT_DOUBLE_EQ(o->bridge_hermite_frames, 21.875);
+  t.bridge_hermite_ms = -1;
+  auto bad = SessionOptionsFromTiming(175.0, t);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("bridge_hermite_ms"), std::string::npos);
 }
 
 }  // namespace
