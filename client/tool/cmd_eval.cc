@@ -12,15 +12,24 @@
 // offline on the whole recording. Figures per (protocol, method) are the mean
 // over seeds of each seed's figure (see streaming/metrics.h for definitions).
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
+#include <thread>
+
 #include "client/motion_io.h"
+#include "client/producer.h"
+#include "client/subscriber.h"
 #include "client/tool/command.h"
+#include "client/tool/tool_util.h"
 #include "streaming/metrics.h"
 #include "streaming/occlusion.h"
 #include "streaming/session.h"
@@ -85,6 +94,120 @@ void Finish(Row* row) {
   if (row->coverage_n) row->coverage /= row->coverage_n;
 }
 
+// The cut recording sent through a running mendd (--via INGEST --subscribe
+// PUBLISH) as one stream, at `speed` times its rate (0: as fast as the daemon
+// takes it), and the repaired stream as it comes back: what a live consumer
+// gets, with the daemon's own options (its lookahead, window and late-solve
+// policy, not this command's). Faster than real time, window solves that the
+// daemon adopts on arrival come back later in the stream than live, so the
+// figures are worse unless mendd runs with --late-solves wait. Counters stay
+// zero.
+Result<streaming::StreamFillResult> FillThroughDaemon(const Motion& input, const std::string& ingest,
+                                                      const std::string& publish,
+                                                      const client::CurveKeys& curve, double speed, int run) {
+  using namespace std::chrono_literals;
+  streaming::StreamInfo info;
+  info.stream_id = "eval-" + std::to_string(getpid()) + "-" + std::to_string(run);
+  info.labels = input.labels;
+  info.rate_hz = input.rate_hz;
+  info.skeleton = input.skeleton;
+  info.source = "mend eval";
+  const uint64_t epoch = static_cast<uint64_t>(RealtimeNowNs());
+  client::SubscriberOptions sub_options;
+  sub_options.receive_high_water_mark = 1'000'000;
+  sub_options.curve = curve;
+  auto sub = client::Subscriber::Connect(publish, info.stream_id, sub_options);
+  if (!sub.ok()) return sub.status();
+  client::ProducerOptions producer_options;
+  producer_options.send_high_water_mark = 100'000;
+  producer_options.linger_ms = 10000;
+  producer_options.curve = curve;
+  auto producer = client::Producer::Connect(ingest, producer_options);
+  if (!producer.ok()) return producer.status();
+  // PUB/SUB drops what is published before the subscription reaches mendd:
+  // repeat the description until it comes back.
+  client::PublishEvent event;
+  bool described = false;
+  for (int attempt = 0; attempt < 40 && !described; ++attempt) {
+    if (auto r = producer->SendDescription(info, epoch); !r.ok()) return r.status();
+    const auto until = std::chrono::steady_clock::now() + 250ms;
+    while (!described && std::chrono::steady_clock::now() < until) {
+      auto got = sub->ReceiveInto(50ms, &event);
+      if (got.ok() && *got && event.description()) described = true;
+    }
+  }
+  if (!described) return Status::Unavailable("mendd never published the stream's description (is it running?)");
+
+  const int frames = input.frame_count(), markers = input.marker_count();
+  std::atomic<bool> send_failed{false}, stop{false};
+  std::atomic<int> received{0};
+  std::thread sender([&] {
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < frames; ++i) {
+      if (speed > 0)
+        std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                  std::chrono::duration<double>(double(i) / (input.rate_hz * speed))));
+      // At most kInFlight frames ahead of what came back, so a long
+      // recording never fills the daemon's per-stream queue.
+      constexpr int kInFlight = 1000;
+      while (i - received.load() > kInFlight && !stop) std::this_thread::sleep_for(200us);
+      if (stop) return;
+      streaming::Frame f = input.FrameAt(i);
+      f.sequence = static_cast<uint64_t>(i);
+      f.capture_time_ns = static_cast<int64_t>(double(i) * 1e9 / input.rate_hz);
+      for (;;) {
+        auto r = producer->SendFrame(info.stream_id, epoch, f);
+        if (!r.ok()) {
+          send_failed = true;
+          return;
+        }
+        if (r->has_value()) break;
+      }
+    }
+    (void)producer->SendEnd(info.stream_id, epoch, static_cast<uint64_t>(frames - 1));
+  });
+  streaming::StreamFillResult out;
+  out.motion = input;
+  out.states.assign(static_cast<size_t>(frames),
+                    std::vector<streaming::MarkerState>(static_cast<size_t>(markers),
+                                                        streaming::MarkerState::kUnrecoverable));
+  out.error_mm = Eigen::MatrixXf::Zero(frames, markers);
+  bool ended = false, out_of_order = false;
+  int64_t next = 0;
+  auto last_message = std::chrono::steady_clock::now();
+  while (!ended) {
+    auto got = sub->ReceiveInto(100ms, &event);
+    if (!got.ok()) continue;
+    if (!*got) {
+      if (send_failed || std::chrono::steady_clock::now() - last_message > 10s) break;
+      continue;
+    }
+    last_message = std::chrono::steady_clock::now();
+    if (const auto* f = event.frame()) {
+      const auto& rf = f->frame;
+      const int64_t n = static_cast<int64_t>(rf.input.sequence);
+      if (n != next) out_of_order = true;
+      next = n + 1;
+      if (n < 0 || n >= frames || rf.position_mm.size() != 3 * markers ||
+          static_cast<int>(rf.state.size()) != markers || rf.error_mm.size() != markers)
+        continue;
+      out.motion.position_mm.row(n) = rf.position_mm.transpose();
+      out.states[static_cast<size_t>(n)] = rf.state;
+      out.error_mm.row(n) = rf.error_mm.transpose();
+      ++received;
+    } else if (event.ended()) {
+      ended = true;
+    }
+  }
+  stop = true;
+  sender.join();
+  if (send_failed) return Status::Unavailable("sending to " + ingest + " failed");
+  if (received != frames || out_of_order)
+    return Status::Internal("mendd published " + std::to_string(received.load()) + " of " + std::to_string(frames) +
+                            " frames" + (out_of_order ? ", out of order" : "") + (ended ? "" : ", no end"));
+  return out;
+}
+
 int RunEval(const Args& args) {
   if (args.Has("help") || args.positional().size() != 1) {
     std::fprintf(args.Has("help") ? stdout : stderr,
@@ -92,12 +215,18 @@ int RunEval(const Args& args) {
                  "                 [--method stream|global|hold|NAME|all[,...]] [--lookahead-ms MS]\n"
                  "                 [--window-ms MS] [--baselines linear,spline] [--json] [--markdown]\n"
                  "                 [--keep-unlabelled] [--param KEY=VALUE[,...]]\n"
-                 "  --param K=V,...  parameters for every window solver run (e.g. bridge=1,rigid=0)\n");
+                 "                 [--via INGEST --subscribe PUBLISH [--speed X] [--curve-server-key F --curve-key F]]\n"
+                 "  --param K=V,...  parameters for every window solver run (e.g. bridge=1,rigid=0)\n"
+                 "  --via EP         run `stream` through the mendd at ingest endpoint EP (its repaired\n"
+                 "                   stream read from --subscribe EP), with the daemon's own lookahead\n"
+                 "                   and window; --lookahead-ms, --window-ms and --set do not apply to it\n"
+                 "  --speed X        with --via: send at X times the recording's rate (default 1, live;\n"
+                 "                   0 = as fast as mendd takes it: give mendd --late-solves wait then)\n");
     return args.Has("help") ? 0 : 2;
   }
   auto unknown = args.Unknown({"protocol", "seeds", "first-seed", "method", "lookahead-ms", "window-ms",
                                "baselines", "json", "markdown", "keep-unlabelled", "verbose", "set", "trace",
-                               "param"});
+                               "param", "via", "subscribe", "speed", "curve-server-key", "curve-key"});
   if (!unknown.empty()) {
     std::fprintf(stderr, "mend eval: unknown flag %s\n", unknown[0].c_str());
     return 2;
@@ -191,6 +320,29 @@ int RunEval(const Args& args) {
     return 2;
   }
   const auto bones = truth.skeleton.empty() ? streaming::EstimateRigidPairs(truth) : truth.skeleton;
+  const bool via = args.Has("via");
+  if (via != args.Has("subscribe")) {
+    std::fprintf(stderr, "mend eval: --via INGEST and --subscribe PUBLISH go together\n");
+    return 2;
+  }
+  if (via)
+    for (const auto& m : methods)
+      if (m == "global" || m == "hold") {
+        std::fprintf(stderr, "mend eval: --via runs the daemon's engine (`stream`); %s is in-process only\n",
+                     m.c_str());
+        return 2;
+      }
+  auto curve = CurveKeysFromArgs(args);
+  if (!curve.ok()) {
+    std::fprintf(stderr, "mend eval: %s\n", curve.status().ToString().c_str());
+    return 2;
+  }
+  int via_runs = 0;
+  const double speed = args.GetDouble("speed", 1.0, &error);
+  if (!error.empty() || !(speed >= 0) || !std::isfinite(speed)) {
+    std::fprintf(stderr, "mend eval: --speed must be a number >= 0\n");
+    return 2;
+  }
 
   std::map<std::pair<int, int>, Row> rows;  // (protocol index, method index)
   for (size_t pi = 0; pi < protocols.size(); ++pi) {
@@ -215,7 +367,8 @@ int RunEval(const Args& args) {
           o.method = methods[mi] == "global" ? streaming::SessionMethod::kGlobal
                      : methods[mi] == "hold" ? streaming::SessionMethod::kHold
                                              : streaming::SessionMethod::kLocal;
-          auto filled = streaming::FillByStreaming(input, o);
+          auto filled = via ? FillThroughDaemon(input, *args.Get("via"), *args.Get("subscribe"), *curve, speed, ++via_runs)
+                            : streaming::FillByStreaming(input, o);
           const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
           if (!filled.ok()) {
             row.failed = true;
@@ -292,9 +445,9 @@ int RunEval(const Args& args) {
   const int lookahead_frames = streaming::FramesForMilliseconds(timing.lookahead_ms, truth.rate_hz);
   if (args.Has("json")) {
     std::printf("{\"file\":\"%s\",\"frames\":%d,\"rate_hz\":%.6g,\"markers\":%d,\"lookahead_ms\":%.6g,"
-                "\"lookahead_frames\":%d,\"seeds\":%d,\"first_seed\":%d,\"results\":[",
+                "\"lookahead_frames\":%d,\"seeds\":%d,\"first_seed\":%d,\"via\":%s,\"results\":[",
                 path.c_str(), truth.frame_count(), truth.rate_hz, truth.marker_count(), timing.lookahead_ms,
-                lookahead_frames, seeds, first_seed);
+                lookahead_frames, seeds, first_seed, via ? JsonString(*args.Get("via")).c_str() : "null");
     bool first = true;
     for (const auto& [k, r] : rows) {
       std::printf("%s{\"protocol\":\"%s\",\"method\":\"%s\",\"failed\":%s,\"mean_mm\":%.4f,\"rmse_mm\":%.4f,"
@@ -333,6 +486,9 @@ int RunEval(const Args& args) {
   std::printf("%s: %d frames, %.6g Hz, %d markers; lookahead %.6g ms (%d frames); seeds %d..%d\n", path.c_str(),
               truth.frame_count(), truth.rate_hz, truth.marker_count(), timing.lookahead_ms, lookahead_frames,
               first_seed, first_seed + seeds - 1);
+  if (via)
+    std::printf("stream: through the mendd at %s (its own lookahead and window), sent at %s\n",
+                args.Get("via")->c_str(), speed > 0 ? (JsonNumber(speed) + "x real time").c_str() : "full speed");
   std::printf("%-8s %-22s %8s %8s %8s %8s %7s %7s %6s %6s %8s\n", "protocol", "method", "mean_mm", "rmse_mm",
               "p95_mm", "max_mm", "jump", "bone", "unrec", "cover", "time_s");
   for (const auto& [k, r] : rows) {

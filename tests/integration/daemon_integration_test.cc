@@ -368,6 +368,55 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
   EXPECT_GT((!mask->array()).count(), 0);
 }
 
+// `mend eval --via` scores what a running mendd publishes: with the same
+// lookahead and late solves waited for, every figure equals the in-process
+// engine's (the same cuts, the same session); misuse is refused with exit 2.
+TEST(MenddIntegration, EvalThroughTheDaemonEqualsEvalInProcess) {
+  if (kUnderSanitizer)
+    GTEST_SKIP() << "under ASan the stream waits seconds for every window solve; the equality is "
+                    "checked by the regular build";
+  auto daemon = Mendd::Start({"--log-level", "info", "--lookahead-ms", "250", "--late-solves", "wait"});
+  ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
+  const std::vector<std::string> common = {"eval", BundledRecording(), "--protocol", "burst", "--seeds", "2",
+                                           "--method", "stream", "--baselines", "", "--json"};
+  auto without_seconds = [](std::string json) {
+    // Drop the run times, the only figures that may differ.
+    for (size_t at; (at = json.find("\"seconds\":")) != std::string::npos;) {
+      const size_t end = json.find_first_of(",}", at);
+      json.erase(at, end - at);
+    }
+    const size_t results = json.find("\"results\":");
+    return results == std::string::npos ? std::string() : json.substr(results);
+  };
+  std::string via_out, local_out;
+  std::vector<std::string> via_args = common;
+  for (const char* a : {"--speed", "0", "--via", "", "--subscribe", ""}) via_args.push_back(a);
+  via_args[via_args.size() - 3] = daemon->ingest();
+  via_args[via_args.size() - 1] = daemon->publish();
+  auto via = RunMend(via_args, &via_out);
+  ASSERT_TRUE(via.ok());
+  ASSERT_EQ(*via, 0) << via_out;
+  std::vector<std::string> local_args = common;
+  for (const char* a : {"--lookahead-ms", "250"}) local_args.push_back(a);
+  auto local = RunMend(local_args, &local_out);
+  ASSERT_TRUE(local.ok());
+  ASSERT_EQ(*local, 0) << local_out;
+  EXPECT_NE(via_out.find("\"via\":\"" + daemon->ingest() + "\""), std::string::npos) << via_out;
+  EXPECT_NE(via_out.find("\"mean_mm\":"), std::string::npos) << via_out;
+  EXPECT_EQ(without_seconds(via_out), without_seconds(local_out));
+
+  std::string out;
+  auto lonely = RunMend({"eval", BundledRecording(), "--via", daemon->ingest()}, &out);
+  ASSERT_TRUE(lonely.ok());
+  EXPECT_EQ(*lonely, 2) << out;
+  EXPECT_NE(out.find("--subscribe"), std::string::npos) << out;
+  auto global = RunMend({"eval", BundledRecording(), "--method", "global", "--via", daemon->ingest(), "--subscribe",
+                         daemon->publish()},
+                        &out);
+  ASSERT_TRUE(global.ok());
+  EXPECT_EQ(*global, 2) << out;
+}
+
 // A subscriber written against the .proto alone (Python) reads a real
 // stream: every frame, and the same float32 positions the C++ client sees.
 TEST(MenddIntegration, PythonSubscriberReadsARealStream) {
