@@ -346,14 +346,14 @@ using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
 using LocalNormalVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxLocalParams, 1>;
 
-// `p` points at a frame's 3M coordinates.
-bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Vector3d* origin) {
-  const int k = static_cast<int>(lm.neighbours.size());
-  const Vector3d n1 = Eigen::Map<const Vector3d>(p + 3 * lm.neighbours[0]);
+// The design of the local model from its neighbours' points: pts[i] points
+// at neighbour i's 3 coordinates.
+bool LocalDesignOf(int k, const double* const* pts, LocalDesignMatrix* a, Vector3d* origin) {
+  const Vector3d n1 = Eigen::Map<const Vector3d>(pts[0]);
   *origin = n1;  // also the fallback value when the design is degenerate
   const int params = (k - 1) + (k >= 3 ? 1 : 0);
   a->resize(3, params);
-  for (int i = 1; i < k; ++i) a->col(i - 1) = Eigen::Map<const Vector3d>(p + 3 * lm.neighbours[i]) - n1;
+  for (int i = 1; i < k; ++i) a->col(i - 1) = Eigen::Map<const Vector3d>(pts[i]) - n1;
   if (k >= 3) {
     const Vector3d e1 = a->col(0), e2 = a->col(1);
     const double len = e1.norm();
@@ -361,6 +361,14 @@ bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Ve
     a->col(params - 1) = e1.cross(e2) / len;
   }
   return true;
+}
+
+// `p` points at a frame's 3M coordinates.
+bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Vector3d* origin) {
+  const int k = static_cast<int>(lm.neighbours.size());
+  const double* pts[kMaxLocalParams];
+  for (int i = 0; i < k; ++i) pts[i] = p + 3 * lm.neighbours[static_cast<size_t>(i)];
+  return LocalDesignOf(k, pts, a, origin);
 }
 
 // The weighted normal equations of the local model over training frames
@@ -565,6 +573,23 @@ class SessionImpl final : public Session {
   // Column of frame n in scan_pos_ / scan_obs_ (valid for the last
   // window + lookahead + 2 frames, all a local fit reads).
   int ScanColumn(int64_t n) const { return static_cast<int>(n % scan_capacity_); }
+  bool InScan(int64_t n) const { return n >= 0 && n < pushed_ && n >= pushed_ - scan_capacity_; }
+  // Marker m observed in the input of frame n (in the ring).
+  bool ObservedAt(int64_t n, int m) const {
+    return InScan(n) ? scan_obs_(ScanColumn(n), m) != 0 : At(n).in.observed[m] != 0;
+  }
+
+  // LocalPredict on frame n's input in the scan copy (column c), where every
+  // neighbour of lm was observed: the same arithmetic on the same values.
+  Vector3d LocalPredictScan(const LocalModel& lm, int c) const {
+    const int k = static_cast<int>(lm.neighbours.size());
+    const double* pts[kMaxLocalParams];
+    for (int i = 0; i < k; ++i) pts[i] = scan_pos_.col(lm.neighbours[static_cast<size_t>(i)]).data() + 3 * c;
+    LocalDesignMatrix a;
+    Vector3d o = Vector3d::Zero();
+    if (!LocalDesignOf(k, pts, &a, &o)) return o;
+    return o + a.lazyProduct(lm.coef);
+  }
 
   // The window solve's copy of the input (see FrameChunk): frame `in` goes
   // into the open chunk, which is sealed when full. Trim() drops the chunks
@@ -943,11 +968,25 @@ class SessionImpl final : public Session {
       return true;
     }
     switch (p) {
-      case Predictor::kLocal:
+      case Predictor::kLocal: {
+        // Where every neighbour was observed at n, their values are the
+        // input's, bit for bit, and the marker-major scan copy holds them
+        // close together (the backtests visit dozens of old frames; their
+        // slots are scattered over the heap).
+        if (InScan(n)) {
+          const int c = ScanColumn(n);
+          bool all = true;
+          for (int k : lm.neighbours) all = all && scan_obs_(c, k);
+          if (all) {
+            *out = LocalPredictScan(lm, c);
+            return true;
+          }
+        }
         for (int k : lm.neighbours)
           if (!UsableAt(n, k)) return false;
         *out = LocalPredict(lm, PositionsAt(n));
         return true;
+      }
       case Predictor::kGlobal: {
         // Only what was seen: filled values feeding the global model back
         // into itself would let errors grow from frame to frame.
@@ -960,7 +999,12 @@ class SessionImpl final : public Session {
 
   // The value of m at frame n if m is known there (observed, or published).
   bool KnownAt(int m, int64_t n, Vector3d* out) const {
-    if (!InRing(n) || !UsableAt(n, m)) return false;
+    if (!InRing(n)) return false;
+    if (InScan(n) && scan_obs_(ScanColumn(n), m)) {  // observed: the input's value (see PredictAt)
+      *out = scan_pos_.col(m).segment<3>(3 * ScanColumn(n));
+      return true;
+    }
+    if (!UsableAt(n, m)) return false;
     *out = Point(PositionsAt(n), m);
     return true;
   }
@@ -993,7 +1037,7 @@ class SessionImpl final : public Session {
           !ResidualAt(p, lm, m, a + h, &r1) || !ResidualAt(p, lm, m, a + h + 1, &r1p) ||
           !ResidualAt(p, lm, m, a + half, &mid))
         continue;
-      if (!At(a).in.observed[m] || !At(a + h).in.observed[m] || !At(a + half).in.observed[m]) continue;
+      if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
       const Vector3d guess = InterpolateResidual(p, r0, r0 - r0m, r1, r1p - r1, double(h), double(half));
       sum += (guess - mid).norm();
       ++n;
