@@ -7,20 +7,17 @@
 // mendd's per-stage timings (decode, fill, encode).
 #include <unistd.h>
 
-#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "client/control_client.h"
-#include "client/producer.h"
-#include "client/subscriber.h"
 #include "client/tool/command.h"
+#include "client/tool/round_trip.h"
 #include "client/tool/tool_util.h"
 #include "streaming/session_timing.h"
 
@@ -163,90 +160,35 @@ int RunBench(const Args& args) {
   info.labels = motion.labels;
   info.rate_hz = described_rate;
   info.source = "mend bench " + args.positional()[0];
-  const uint64_t epoch = static_cast<uint64_t>(RealtimeNowNs());
 
   auto curve = CurveKeysFromArgs(args);
   if (!curve.ok()) return Fail(curve.status().ToString(), 2);
-  client::SubscriberOptions sub_options;
-  sub_options.receive_high_water_mark = 1'000'000;
-  sub_options.curve = *curve;
-  auto sub = client::Subscriber::Connect(publish, info.stream_id, sub_options);
-  if (!sub.ok()) return Fail(sub.status().ToString());
-  client::ProducerOptions producer_options;
-  producer_options.send_high_water_mark = 100'000;
-  producer_options.linger_ms = 10000;
-  producer_options.curve = *curve;
-  auto producer = client::Producer::Connect(ingest, producer_options);
-  if (!producer.ok()) return Fail(producer.status().ToString());
-
-  // Handshake: PUB/SUB drops what is published before the subscription
-  // reaches mendd, so repeat the description until it comes back.
-  client::PublishEvent event;
-  bool described = false;
-  for (int attempt = 0; attempt < 40 && !described; ++attempt) {
-    if (auto r = producer->SendDescription(info, epoch); !r.ok()) return Fail(r.status().ToString());
-    const auto until = std::chrono::steady_clock::now() + 250ms;
-    while (!described && std::chrono::steady_clock::now() < until) {
-      auto got = sub->ReceiveInto(50ms, &event);
-      if (got.ok() && *got && event.description()) described = true;
-    }
-  }
-  if (!described) return Fail("mendd never published the stream's description (is it running?)");
-
-  // The producer thread.
-  std::atomic<bool> send_failed{false};
-  std::atomic<int64_t> first_send_ns{0};
-  std::thread sender([&] {
-    const auto start = std::chrono::steady_clock::now();
-    first_send_ns = RealtimeNowNs();
-    for (long long i = 0; i < frames; ++i) {
-      if (rate_hz > 0) {
-        std::this_thread::sleep_until(
-            start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                        std::chrono::duration<double>(double(i) / rate_hz)));
-      }
-      streaming::Frame f = motion.FrameAt(static_cast<int>(i % motion.frame_count()));
-      f.sequence = static_cast<uint64_t>(i);
-      f.capture_time_ns = static_cast<int64_t>(double(i) * 1e9 / described_rate);
-      for (;;) {
-        auto r = producer->SendFrame(info.stream_id, epoch, f);
-        if (!r.ok()) {
-          send_failed = true;
-          return;
-        }
-        if (r->has_value()) break;
-      }
-    }
-    (void)producer->SendEnd(info.stream_id, epoch, static_cast<uint64_t>(frames - 1));
-  });
+  RoundTripOptions trip_options;
+  trip_options.ingest = ingest;
+  trip_options.publish = publish;
+  trip_options.curve = *curve;
+  trip_options.pace_hz = rate_hz;
+  auto trip = RoundTrip::Open(info, trip_options);
+  if (!trip.ok()) return Fail(trip.status().ToString());
 
   std::vector<Sample> samples;
   samples.reserve(static_cast<size_t>(frames));
-  uint64_t received = 0;
   int64_t last_receive_ns = 0;
-  bool ended = false;
-  auto last_message = std::chrono::steady_clock::now();
-  while (!ended) {
-    auto got = sub->ReceiveInto(100ms, &event);
-    if (!got.ok()) continue;
-    if (!*got) {
-      if (send_failed || std::chrono::steady_clock::now() - last_message > 10s) break;
-      continue;
-    }
-    last_message = std::chrono::steady_clock::now();
-    if (const auto* f = event.frame()) {
-      ++received;
-      last_receive_ns = event.receive_time_ns;
-      if (f->frame.input.sequence < static_cast<uint64_t>(warmup)) continue;
-      samples.push_back(Sample{f->timing.publish_time_ns - f->timing.receive_time_ns,
-                               event.receive_time_ns - f->send_time_ns, f->timing.decode_ns,
-                               f->timing.fill_ns, f->timing.encode_ns});
-    } else if (event.ended()) {
-      ended = true;
-    }
-  }
-  sender.join();
-  if (send_failed) return Fail("sending failed");
+  (*trip)->StartSending(frames, [&motion](int64_t i) {
+    return motion.FrameAt(static_cast<int>(i % motion.frame_count()));
+  });
+  const Status sent = (*trip)->ReceiveUntilEnd([&](const client::PublishEvent& event) {
+    const auto* f = event.frame();
+    if (!f) return;
+    last_receive_ns = event.receive_time_ns;
+    if (f->frame.input.sequence < static_cast<uint64_t>(warmup)) return;
+    samples.push_back(Sample{f->timing.publish_time_ns - f->timing.receive_time_ns,
+                             event.receive_time_ns - f->send_time_ns, f->timing.decode_ns,
+                             f->timing.fill_ns, f->timing.encode_ns});
+  });
+  if (!sent.ok()) return Fail(sent.message());
+  const uint64_t received = static_cast<uint64_t>((*trip)->frames_received());
+  const bool ended = (*trip)->ended();
 
   // mendd's own view.
   std::string daemon_json;
@@ -299,7 +241,7 @@ int RunBench(const Args& args) {
   }
   const auto added_s = Summarize(added), e2e_s = Summarize(e2e), decode_s = Summarize(decode),
              fill_s = Summarize(fill), encode_s = Summarize(encode);
-  const double span_s = double(last_receive_ns - first_send_ns.load()) / 1e9;
+  const double span_s = double(last_receive_ns - (*trip)->first_send_ns()) / 1e9;
   const double throughput = span_s > 0 ? double(received) / span_s : 0.0;
   const Machine machine = DescribeMachine();
   const int lookahead_frames = streaming::FramesForMilliseconds(lookahead_ms, described_rate);

@@ -12,7 +12,6 @@
 // offline on the whole recording. Figures per (protocol, method) are the mean
 // over seeds of each seed's figure (see streaming/metrics.h for definitions).
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -23,12 +22,9 @@
 
 #include <unistd.h>
 
-#include <thread>
-
 #include "client/motion_io.h"
-#include "client/producer.h"
-#include "client/subscriber.h"
 #include "client/tool/command.h"
+#include "client/tool/round_trip.h"
 #include "client/tool/tool_util.h"
 #include "streaming/metrics.h"
 #include "streaming/occlusion.h"
@@ -105,106 +101,51 @@ void Finish(Row* row) {
 Result<streaming::StreamFillResult> FillThroughDaemon(const Motion& input, const std::string& ingest,
                                                       const std::string& publish,
                                                       const client::CurveKeys& curve, double speed, int run) {
-  using namespace std::chrono_literals;
   streaming::StreamInfo info;
   info.stream_id = "eval-" + std::to_string(getpid()) + "-" + std::to_string(run);
   info.labels = input.labels;
   info.rate_hz = input.rate_hz;
   info.skeleton = input.skeleton;
   info.source = "mend eval";
-  const uint64_t epoch = static_cast<uint64_t>(RealtimeNowNs());
-  client::SubscriberOptions sub_options;
-  sub_options.receive_high_water_mark = 1'000'000;
-  sub_options.curve = curve;
-  auto sub = client::Subscriber::Connect(publish, info.stream_id, sub_options);
-  if (!sub.ok()) return sub.status();
-  client::ProducerOptions producer_options;
-  producer_options.send_high_water_mark = 100'000;
-  producer_options.linger_ms = 10000;
-  producer_options.curve = curve;
-  auto producer = client::Producer::Connect(ingest, producer_options);
-  if (!producer.ok()) return producer.status();
-  // PUB/SUB drops what is published before the subscription reaches mendd:
-  // repeat the description until it comes back.
-  client::PublishEvent event;
-  bool described = false;
-  for (int attempt = 0; attempt < 40 && !described; ++attempt) {
-    if (auto r = producer->SendDescription(info, epoch); !r.ok()) return r.status();
-    const auto until = std::chrono::steady_clock::now() + 250ms;
-    while (!described && std::chrono::steady_clock::now() < until) {
-      auto got = sub->ReceiveInto(50ms, &event);
-      if (got.ok() && *got && event.description()) described = true;
-    }
-  }
-  if (!described) return Status::Unavailable("mendd never published the stream's description (is it running?)");
+  RoundTripOptions options;
+  options.ingest = ingest;
+  options.publish = publish;
+  options.curve = curve;
+  options.pace_hz = speed > 0 ? input.rate_hz * speed : 0.0;
+  options.max_in_flight = 1000;
+  auto trip = RoundTrip::Open(info, options);
+  if (!trip.ok()) return trip.status();
 
   const int frames = input.frame_count(), markers = input.marker_count();
-  std::atomic<bool> send_failed{false}, stop{false};
-  std::atomic<int> received{0};
-  std::thread sender([&] {
-    const auto start = std::chrono::steady_clock::now();
-    for (int i = 0; i < frames; ++i) {
-      if (speed > 0)
-        std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                  std::chrono::duration<double>(double(i) / (input.rate_hz * speed))));
-      // At most kInFlight frames ahead of what came back, so a long
-      // recording never fills the daemon's per-stream queue.
-      constexpr int kInFlight = 1000;
-      while (i - received.load() > kInFlight && !stop) std::this_thread::sleep_for(200us);
-      if (stop) return;
-      streaming::Frame f = input.FrameAt(i);
-      f.sequence = static_cast<uint64_t>(i);
-      f.capture_time_ns = static_cast<int64_t>(double(i) * 1e9 / input.rate_hz);
-      for (;;) {
-        auto r = producer->SendFrame(info.stream_id, epoch, f);
-        if (!r.ok()) {
-          send_failed = true;
-          return;
-        }
-        if (r->has_value()) break;
-      }
-    }
-    (void)producer->SendEnd(info.stream_id, epoch, static_cast<uint64_t>(frames - 1));
-  });
   streaming::StreamFillResult out;
   out.motion = input;
   out.states.assign(static_cast<size_t>(frames),
                     std::vector<streaming::MarkerState>(static_cast<size_t>(markers),
                                                         streaming::MarkerState::kUnrecoverable));
   out.error_mm = Eigen::MatrixXf::Zero(frames, markers);
-  bool ended = false, out_of_order = false;
-  int64_t next = 0;
-  auto last_message = std::chrono::steady_clock::now();
-  while (!ended) {
-    auto got = sub->ReceiveInto(100ms, &event);
-    if (!got.ok()) continue;
-    if (!*got) {
-      if (send_failed || std::chrono::steady_clock::now() - last_message > 10s) break;
-      continue;
-    }
-    last_message = std::chrono::steady_clock::now();
-    if (const auto* f = event.frame()) {
-      const auto& rf = f->frame;
-      const int64_t n = static_cast<int64_t>(rf.input.sequence);
-      if (n != next) out_of_order = true;
-      next = n + 1;
-      if (n < 0 || n >= frames || rf.position_mm.size() != 3 * markers ||
-          static_cast<int>(rf.state.size()) != markers || rf.error_mm.size() != markers)
-        continue;
-      out.motion.position_mm.row(n) = rf.position_mm.transpose();
-      out.states[static_cast<size_t>(n)] = rf.state;
-      out.error_mm.row(n) = rf.error_mm.transpose();
-      ++received;
-    } else if (event.ended()) {
-      ended = true;
-    }
-  }
-  stop = true;
-  sender.join();
-  if (send_failed) return Status::Unavailable("sending to " + ingest + " failed");
-  if (received != frames || out_of_order)
-    return Status::Internal("mendd published " + std::to_string(received.load()) + " of " + std::to_string(frames) +
-                            " frames" + (out_of_order ? ", out of order" : "") + (ended ? "" : ", no end"));
+  bool out_of_order = false;
+  int64_t next = 0, stored = 0;
+  (*trip)->StartSending(frames, [&input](int64_t i) { return input.FrameAt(static_cast<int>(i)); });
+  const Status received = (*trip)->ReceiveUntilEnd([&](const client::PublishEvent& event) {
+    const auto* f = event.frame();
+    if (!f) return;
+    const auto& rf = f->frame;
+    const int64_t n = static_cast<int64_t>(rf.input.sequence);
+    if (n != next) out_of_order = true;
+    next = n + 1;
+    if (n < 0 || n >= frames || rf.position_mm.size() != 3 * markers ||
+        static_cast<int>(rf.state.size()) != markers || rf.error_mm.size() != markers)
+      return;
+    out.motion.position_mm.row(n) = rf.position_mm.transpose();
+    out.states[static_cast<size_t>(n)] = rf.state;
+    out.error_mm.row(n) = rf.error_mm.transpose();
+    ++stored;
+  });
+  if (!received.ok()) return received;
+  if (stored != frames || out_of_order)
+    return Status::Internal("mendd published " + std::to_string(stored) + " of " + std::to_string(frames) +
+                            " frames" + (out_of_order ? ", out of order" : "") +
+                            ((*trip)->ended() ? "" : ", no end"));
   return out;
 }
 
