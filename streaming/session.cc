@@ -1113,11 +1113,7 @@ class SessionImpl final : public Session {
       if (!KnownAt(k, t - 1, &a) || !KnownAt(k, t - 2, &am) || !KnownAt(k, back, &b) || !KnownAt(k, back + 1, &bp) ||
           !KnownAt(k, mid, &c))
         continue;
-      const double h = double(back - (t - 1));
-      const double u = double(mid - (t - 1)) / h, u2 = u * u, u3 = u2 * u;
-      const Vector3d g = (2 * u3 - 3 * u2 + 1) * a + (u3 - 2 * u2 + u) * h * (a - am) + (-2 * u3 + 3 * u2) * b +
-                         (u3 - u2) * h * (bp - b);
-      sum += (g - c).norm();
+      sum += (Hermite(a, a - am, b, bp - b, double(back - (t - 1)), double(mid - (t - 1))) - c).norm();
       ++n;
     }
     return n ? sum / n : 0.0;
