@@ -46,6 +46,7 @@ struct Model {
   std::vector<uint8_t> reference_known;
   VectorXd mean;                     // 3M
   MatrixXd basis;                    // 3M x r, orthonormal columns
+  MatrixXd gram;                     // basis' basis (r x r), made with it: adopting costs no product
   double global_rms_mm = 0;          // fit residual of the window solve on observed entries
   bool converged = false;
   int iterations = 0;
@@ -74,6 +75,10 @@ struct Snapshot {
   std::vector<uint8_t> reference_known;
   MatrixXd basis;          // warm start (may be empty)
   VectorXd mean;
+  // What the session let go of since the last solve (the model a solve
+  // replaced, the spent job with the last references to old chunks): freed
+  // by the job on its own thread, not on the per-frame path.
+  std::vector<std::shared_ptr<const void>> retired;
 };
 
 // The snapshot's frames as a W x 3M matrix and a W x M mask.
@@ -240,6 +245,7 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
   rank = std::max(rank, 1);
   model->basis.resize(cols, rank);
   for (int k = 0; k < rank; ++k) model->basis.col(k) = v.col(cols - 1 - k);
+  model->gram.noalias() = model->basis.transpose() * model->basis;
   model->mean = mean;
   // Fit residual on observed entries of the rank-r reconstruction.
   MatrixXd recon = z * model->basis * model->basis.transpose();
@@ -262,6 +268,7 @@ class Job final : public WindowSolveJob {
       : snapshot_(std::move(snapshot)), options_(std::move(options)), adopt_at_(adopt_at) {}
 
   void Run() override {
+    snapshot_.retired.clear();
     MatrixXd x;
     Mask obs;
     MaterialiseWindow(snapshot_, &x, &obs);
@@ -470,6 +477,7 @@ class SessionImpl final : public Session {
     emitted_ = 0;
     model_.reset();
     ready_job_.reset();
+    retired_.clear();
     solve_outstanding_ = false;
     next_solve_at_ = opt_.solve_first_frames;
     tracks_.assign(markers_, Track());
@@ -541,6 +549,8 @@ class SessionImpl final : public Session {
     }
     snap.basis = basis_;
     snap.mean = mean_;
+    snap.retired = std::move(retired_);
+    retired_.clear();
     solve_outstanding_ = true;
     next_solve_at_ = pushed_ + opt_.solve_interval_frames;
     ++counters_.solves_prepared;
@@ -556,6 +566,7 @@ class SessionImpl final : public Session {
     if (static_cast<uint64_t>(pushed_) > job->adopt_at_frame()) {
       ++counters_.solves_late;
       Install(j->result());
+      retired_.push_back(std::shared_ptr<const void>(std::move(job)));
     } else {
       ready_job_.reset(static_cast<Job*>(job.release()));
     }
@@ -615,15 +626,18 @@ class SessionImpl final : public Session {
   void AdoptIfDue() {
     if (ready_job_ && static_cast<uint64_t>(pushed_) >= ready_job_->adopt_at_frame()) {
       Install(ready_job_->result());
-      ready_job_.reset();
+      retired_.push_back(std::shared_ptr<const void>(std::move(ready_job_)));
     }
   }
 
+  // The solve's model replaces the tracked one (the old one is retired, see
+  // Snapshot::retired; its Gram matrix came with it).
   void Install(std::shared_ptr<const Model> model) {
+    if (model_) retired_.push_back(std::move(model_));
     model_ = std::move(model);
     basis_ = model_->basis;
     mean_ = model_->mean;
-    gram_.noalias() = basis_.transpose() * basis_;
+    gram_ = model_->gram;
     ++basis_version_;
     ++reference_version_;
     ++counters_.solves_adopted;
@@ -1360,6 +1374,7 @@ class SessionImpl final : public Session {
   uint64_t basis_version_ = 1;     // bumped whenever basis_ or mean_ changes
   uint64_t reference_version_ = 1; // bumped whenever model_ (its reference shape) changes
   std::unique_ptr<Job> ready_job_;
+  std::vector<std::shared_ptr<const void>> retired_;  // for the next job to free (Snapshot::retired)
   bool solve_outstanding_ = false;
   int64_t next_solve_at_ = 0;
   std::vector<Track> tracks_;
