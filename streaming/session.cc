@@ -828,7 +828,20 @@ class SessionImpl final : public Session {
     const int64_t end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
     candidates.reserve(static_cast<size_t>(end - first));
     pose_d2.reserve(static_cast<size_t>(end - first));
-    for (int64_t s = first; s < end; ++s) {
+    // A long window (the daemon's default is 10 s) is read in full only
+    // within kMaxTrainingFrames / 2 frames of t, and at every stride-th
+    // frame farther out, at most about kMaxTrainingFrames frames there, so a
+    // fit costs the same whatever the window: frames 1 / rate apart are
+    // nearly the same pose. A sampled frame keeps its own weight, so the far
+    // part of the window weighs less than read in full (measured: better on
+    // edge and short, worse on one recording's long; see the README).
+    // Windows up to 2 kMaxTrainingFrames are read in full, as before.
+    const int64_t near = kMaxTrainingFrames / 2;
+    const int64_t far_frames = std::max<int64_t>(0, (end - first) - (2 * near + 1));
+    const int64_t stride =
+        end - first > 2 * kMaxTrainingFrames ? (far_frames + kMaxTrainingFrames - 1) / kMaxTrainingFrames : 1;
+    for (int64_t s = first, step = 1; s < end; s += step) {
+      step = s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1);
       const int c = ScanColumn(s);
       if (!scan_obs_(c, m)) continue;
       bool all = true;
