@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -688,25 +689,39 @@ class SessionImpl final : public Session {
     // keeps a frame that sees few markers from extrapolating wildly.
     // Scratch members (coef_*_): this runs for every frame the model looks
     // at, and their storage is kept between calls.
-    MatrixXd& g = coef_g_;
-    g = gram_;
-    g.diagonal().array() += 1e-2;
     VectorXd& d = coef_d_;
     d.setZero(3 * markers_);
-    int used = 0;
+    std::vector<int>& missing = coef_missing_;
+    missing.clear();
     for (int m = 0; m < markers_; ++m) {
-      if (use[m]) {
-        ++used;
+      if (use[m])
         d.segment<3>(3 * m) = aligned.segment<3>(3 * m) - mean_.segment<3>(3 * m);
-      } else {
+      else
+        missing.push_back(m);
+    }
+    if (markers_ - static_cast<int>(missing.size()) < 3) return false;
+    coef_h_.noalias() = basis_.transpose() * d;
+    // The factorisation depends only on the basis and the missing markers:
+    // frames of one Push that miss the same markers (the backtests visit
+    // dozens of old frames, most of them complete) share it.
+    CoefFactor* f = nullptr;
+    for (CoefFactor& c : coef_factors_)
+      if (c.basis_version == basis_version_ && c.missing == missing) f = &c;
+    if (!f) {
+      f = &coef_factors_[coef_next_factor_];
+      coef_next_factor_ = (coef_next_factor_ + 1) % coef_factors_.size();
+      MatrixXd& g = coef_g_;
+      g = gram_;
+      g.diagonal().array() += 1e-2;
+      for (int m : missing) {
         const auto b = basis_.middleRows<3>(3 * m);
         g.noalias() -= b.transpose().lazyProduct(b);  // 3 rows: inline, not GEMM
       }
+      f->ldlt.compute(g);
+      f->basis_version = basis_version_;
+      f->missing = missing;
     }
-    if (used < 3) return false;
-    coef_h_.noalias() = basis_.transpose() * d;
-    coef_ldlt_.compute(g);
-    *w = coef_ldlt_.solve(coef_h_);
+    *w = f->ldlt.solve(coef_h_);
     return true;
   }
 
@@ -1373,7 +1388,15 @@ class SessionImpl final : public Session {
   MatrixXd gram_;                 // basis_' basis_, updated with it
   mutable MatrixXd coef_g_;       // GlobalCoefficients' scratch
   mutable VectorXd coef_d_, coef_h_;
-  mutable Eigen::LDLT<MatrixXd> coef_ldlt_;
+  mutable std::vector<int> coef_missing_;
+  // GlobalCoefficients' recent factorisations, by basis version and missing markers.
+  struct CoefFactor {
+    uint64_t basis_version = 0;
+    std::vector<int> missing;
+    Eigen::LDLT<MatrixXd> ldlt;
+  };
+  mutable std::array<CoefFactor, 4> coef_factors_;
+  mutable size_t coef_next_factor_ = 0;
   VectorXd track_p_, track_r_, track_a_, track_b_, track_ua_;  // TrackGlobal's scratch
   // FitLocal's scratch.
   struct Candidate {
