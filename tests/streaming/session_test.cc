@@ -119,6 +119,28 @@ TEST(Session, LocalModelRecoversMarkerOnRigidSegmentExactly) {
   }
 }
 
+// A window longer than 480 frames is read in full only within 120 frames of
+// the frame being filled and sampled farther out. Here marker 6's rigid mate 5
+// is missing from 850 to 1010 and marker 6 itself from 1000 on, so when mate 5
+// returns and the model of the three mates is fitted (frame 1010), every frame
+// where all four were seen lies more than 120 frames back: the fit must come
+// from the sampled far part. Once the offset carried from the earlier model's
+// fill has faded (offset_decay_frames) the fill is exact; without the far
+// part it stays tens of mm off.
+TEST(Session, SampledFarWindowStillTeachesTheLocalModel) {
+  Motion truth = RigidBodies(1500, 4, 120.0, 5);
+  Motion input = truth;
+  for (int f = 850; f < 1010; ++f) input.observed(f, 5) = false;
+  for (int f = 1000; f < 1300; ++f) input.observed(f, 6) = false;
+  SessionOptions o = Options(0);
+  o.window_frames = 1200;
+  o.neighbours = 3;
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok());
+  EXPECT_LT(MaxError(truth, filled->motion, 6, 1200, 1300), 1e-2);
+  EXPECT_EQ(filled->counters.hold_fills, 0u);
+}
+
 TEST(Session, StatesSayFilledWhenTheReturnIsInTheLookahead) {
   Motion truth = RigidBodies(400, 3, 120.0, 4);
   Motion input = truth;
