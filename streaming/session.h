@@ -68,7 +68,9 @@ Result<SessionMethod> ParseSessionMethod(const std::string& name);
 struct SessionOptions {
   // Frames held back before a frame is published. 0 = causal.
   int lookahead_frames = 0;
-  // Frames of history the models learn from. Default: 10 s at 120 Hz.
+  // Frames of history the models learn from. Default: 10 s at 120 Hz. A
+  // local fit reads the 241 frames around the frame it fills in full and, in a
+  // window longer than 480 frames, samples about 240 of the rest.
   int window_frames = 1200;
   SessionMethod method = SessionMethod::kLocal;
   // Local model: neighbours per missing marker, and the temporal weight scale
