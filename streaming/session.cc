@@ -371,12 +371,13 @@ bool LocalDesignOf(int k, const double* const* pts, LocalDesignMatrix* a, Vector
   return true;
 }
 
-// `p` points at a frame's 3M coordinates.
-bool LocalDesign(const LocalModel& lm, const double* p, LocalDesignMatrix* a, Vector3d* origin) {
-  const int k = static_cast<int>(lm.neighbours.size());
-  const double* pts[kMaxLocalParams];
-  for (int i = 0; i < k; ++i) pts[i] = p + 3 * lm.neighbours[static_cast<size_t>(i)];
-  return LocalDesignOf(k, pts, a, origin);
+// The local model's value from its neighbours' points (pts as in
+// LocalDesignOf); n_1 when the design is degenerate.
+Vector3d LocalPredictOf(const LocalModel& lm, const double* const* pts) {
+  LocalDesignMatrix a;
+  Vector3d o = Vector3d::Zero();
+  if (!LocalDesignOf(static_cast<int>(lm.neighbours.size()), pts, &a, &o)) return o;
+  return o + a.lazyProduct(lm.coef);
 }
 
 // The weighted normal equations of the local model over training frames
@@ -414,11 +415,11 @@ void AccumulateLocalNormal(const LocalModel& lm, int m, const MatrixXd& position
   *h_out = h;
 }
 
+// On a frame's 3M coordinates `p`.
 Vector3d LocalPredict(const LocalModel& lm, const VectorXd& p) {
-  LocalDesignMatrix a;
-  Vector3d o = Vector3d::Zero();
-  if (!LocalDesign(lm, p.data(), &a, &o)) return o;
-  return o + a.lazyProduct(lm.coef);
+  const double* pts[kMaxLocalParams];
+  for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = p.data() + 3 * lm.neighbours[i];
+  return LocalPredictOf(lm, pts);
 }
 
 enum class Predictor { kNone, kLocal, kGlobal, kHold };
@@ -594,13 +595,9 @@ class SessionImpl final : public Session {
   // LocalPredict on frame n's input in the scan copy (column c), where every
   // neighbour of lm was observed: the same arithmetic on the same values.
   Vector3d LocalPredictScan(const LocalModel& lm, int c) const {
-    const int k = static_cast<int>(lm.neighbours.size());
     const double* pts[kMaxLocalParams];
-    for (int i = 0; i < k; ++i) pts[i] = scan_pos_.col(lm.neighbours[static_cast<size_t>(i)]).data() + 3 * c;
-    LocalDesignMatrix a;
-    Vector3d o = Vector3d::Zero();
-    if (!LocalDesignOf(k, pts, &a, &o)) return o;
-    return o + a.lazyProduct(lm.coef);
+    for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = scan_pos_.col(lm.neighbours[i]).data() + 3 * c;
+    return LocalPredictOf(lm, pts);
   }
 
   // The window solve's copy of the input (see FrameChunk): frame `in` goes
