@@ -181,18 +181,28 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
   }
   MatrixXd y = aligned.rowwise() - mean.transpose();
   // Warm start: project each row onto the previous basis using its observed entries.
+  // A row's normal matrix is the basis's Gram matrix less the outer
+  // products of its missing coordinates' basis rows: most coordinates of a
+  // row are seen, so this costs (missing coordinates) r^2 per row, not cols r^2.
   MatrixXd x = MatrixXd::Zero(rows, cols);
   if (warm_basis.rows() == cols && warm_basis.cols() > 0) {
     const int r = static_cast<int>(warm_basis.cols());
+    MatrixXd full = warm_basis.transpose() * warm_basis;
+    full.diagonal().array() += 1e-6;
+    MatrixXd g(r, r);
+    VectorXd h(r);
+    Eigen::LDLT<MatrixXd> ldlt(r);
     for (int i = 0; i < rows; ++i) {
-      MatrixXd g = MatrixXd::Identity(r, r) * 1e-6;
-      VectorXd h = VectorXd::Zero(r);
+      g = full;
+      h.setZero();
       for (int c = 0; c < cols; ++c) {
-        if (!obs3(i, c)) continue;
-        g.noalias() += warm_basis.row(c).transpose() * warm_basis.row(c);
-        h += warm_basis.row(c).transpose() * y(i, c);
+        if (obs3(i, c))
+          h.noalias() += warm_basis.row(c).transpose() * y(i, c);
+        else
+          g.noalias() -= warm_basis.row(c).transpose() * warm_basis.row(c);
       }
-      x.row(i) = (warm_basis * g.ldlt().solve(h)).transpose();
+      ldlt.compute(g);
+      x.row(i).noalias() = (warm_basis * ldlt.solve(h)).transpose();
     }
   }
   double observed_norm2 = 0;
@@ -200,8 +210,14 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
     for (int c = 0; c < cols; ++c)
       if (obs3(i, c)) observed_norm2 += y(i, c) * y(i, c);
 
+  // z'z through its lower triangle only (the eigensolver reads no more).
   Eigen::SelfAdjointEigenSolver<MatrixXd> eig;
-  MatrixXd z(rows, cols);
+  MatrixXd z(rows, cols), gram(cols, cols);
+  auto eigen_of_gram = [&] {
+    gram.setZero();
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(z.transpose());
+    eig.compute(gram);
+  };
   VectorXd s;
   MatrixXd v;
   double lambda_hi = -1, lambda_lo = -1;
@@ -209,7 +225,7 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
   model->converged = false;
   for (int it = 0; it < iterations; ++it) {
     z = obs3.select(y, x);
-    eig.compute(z.transpose() * z);
+    eigen_of_gram();
     s = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();  // ascending
     v = eig.eigenvectors();
     const double s1 = s(cols - 1);
@@ -220,9 +236,21 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
     }
     const double t = iterations > 1 ? std::min(1.0, double(it) / (0.6 * (iterations - 1))) : 1.0;
     const double lambda = lambda_hi * std::pow(lambda_lo / lambda_hi, t);
-    VectorXd shrink(cols);
-    for (int c = 0; c < cols; ++c) shrink(c) = s(c) > lambda ? (s(c) - lambda) / s(c) : 0.0;
-    MatrixXd next = z * (v * shrink.asDiagonal() * v.transpose());
+    // z V diag(shrink) V' over the k components above the threshold (the
+    // others shrink to 0): as (z V_k)(V_k S)' while k is small (2 rows cols k
+    // against rows cols^2 for z times the cols x cols product).
+    int k = 0;
+    while (k < cols && s(cols - 1 - k) > lambda) ++k;
+    VectorXd shrink(k);
+    for (int j = 0; j < k; ++j) shrink(j) = (s(cols - k + j) - lambda) / s(cols - k + j);
+    const auto vk = v.rightCols(k);
+    MatrixXd next(rows, cols);
+    if (k == 0)
+      next.setZero();
+    else if (2 * k <= cols)
+      next.noalias() = (z * vk) * (vk * shrink.asDiagonal()).transpose();
+    else
+      next.noalias() = z * (vk * shrink.asDiagonal() * vk.transpose());
     const double change = (next - x).norm() / std::max(1e-9, x.norm());
     x.swap(next);
     model->iterations = it + 1;
@@ -233,7 +261,7 @@ void SoftImpute(const MatrixXd& aligned, const Eigen::Array<bool, Eigen::Dynamic
   }
   // Rank: the smallest r keeping `energy_kept` of the completed window's energy.
   z = obs3.select(y, x);
-  eig.compute(z.transpose() * z);
+  eigen_of_gram();
   s = eig.eigenvalues().cwiseMax(0.0);
   v = eig.eigenvectors();
   const double total = s.sum();
