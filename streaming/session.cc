@@ -464,6 +464,10 @@ struct Track {
   int64_t fitted_at = -1;     // frame the local model was last fitted at
   std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
   int64_t failed_at = -1;              // ... and its frame (-1: none)
+  // A model fitted ahead for the gap that starts at frame ahead_at (see
+  // FitAhead); taken when that gap starts with the same neighbours.
+  LocalModel ahead;
+  int64_t ahead_at = -1;
 };
 
 struct Slot {
@@ -511,6 +515,7 @@ class SessionImpl final : public Session {
     solve_outstanding_ = false;
     next_solve_at_ = opt_.solve_first_frames;
     tracks_.assign(markers_, Track());
+    gap_starts_.clear();
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
     scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(scan_capacity_, markers_);
@@ -552,6 +557,13 @@ class SessionImpl final : public Session {
     }
     AppendToChunk(slot.in);
     TrackGlobal(slot);
+    if (!ring_.empty()) {
+      const size_t first = gap_starts_.size();
+      for (int m = 0; m < markers_; ++m)
+        if (!slot.in.observed[m] && ring_.back().in.observed[m]) gap_starts_.push_back({pushed_, m, 0});
+      for (size_t i = first; i < gap_starts_.size(); ++i)
+        gap_starts_[i].together = static_cast<int>(gap_starts_.size() - first);
+    }
     ring_.push_back(std::move(slot));
     ++pushed_;
     while (emitted_ + opt_.lookahead_frames < pushed_) Emit(ready);
@@ -818,6 +830,66 @@ class SessionImpl final : public Session {
   }
 
   // --- local model --------------------------------------------------------
+  // The first frame after t where the lookahead sees m again (-1: none).
+  int64_t ReturnAfter(int m, int64_t t) const {
+    for (int64_t s = t + 1; s < pushed_; ++s)
+      if (At(s).in.observed[m]) return s;
+    return -1;
+  }
+
+  // The neighbours m is modelled from when missing at t: seen at t and where
+  // it returns (back >= 0), so the model can bridge the whole gap. `usable`:
+  // the markers seen at both.
+  std::vector<int> GapNeighbours(int m, int64_t t, int64_t back, std::vector<uint8_t>* usable) const {
+    *usable = At(t).in.observed;
+    if (back >= 0) {
+      const Frame& ret = At(back).in;
+      for (int k = 0; k < markers_; ++k) (*usable)[k] = (*usable)[k] && ret.observed[k];
+    }
+    return ChooseNeighbours(m, *usable);
+  }
+
+  // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
+  // local models of gaps that start later in the lookahead are fitted now,
+  // earliest first, as their first frame would fit them (same neighbours,
+  // same frame, with the frames the lookahead holds now). Their first frame
+  // then takes the model instead of fitting, so the fits of markers that
+  // vanish together are spread over the frames before.
+  void FitAhead(int64_t t, int fits) {
+    while (!gap_starts_.empty() && gap_starts_.front().frame <= t) gap_starts_.pop_front();
+    if (opt_.method != SessionMethod::kLocal || !model_) return;
+    std::vector<uint8_t>& usable = ahead_usable_;
+    while (fits < opt_.fit_ahead_below && !gap_starts_.empty()) {
+      const GapStart g = gap_starts_.front();
+      gap_starts_.pop_front();
+      // Only where more gaps start together than their frame has full fits
+      // for: a frame's own few fits cost less than fitting ahead the gaps
+      // whose model would change before they start (flicker).
+      if (g.together < opt_.max_fits_per_frame) continue;
+      const int64_t s = g.frame;
+      const int m = g.marker;
+      Track& tr = tracks_[m];
+      if (!tr.ever_seen || tr.ahead_at > t) continue;  // one model ahead per marker
+      // Only a marker seen from t + 1 up to its gap: the model it has then is
+      // the one it has now (another gap before would refit it).
+      bool seen_until = true;
+      for (int64_t n = t + 1; n < s && seen_until; ++n) seen_until = At(n).in.observed[m] != 0;
+      if (!seen_until) continue;
+      const std::vector<int> nb = GapNeighbours(m, s, ReturnAfter(m, s), &usable);
+      if (nb.size() < 3) continue;
+      const bool reusable = tr.local.valid && !tr.local.quick && tr.local.neighbours == nb &&
+                            (opt_.refit_interval_frames <= 0 || s - tr.fitted_at < opt_.refit_interval_frames);
+      if (reusable) continue;  // its first frame will reuse the current model
+      ++fits;
+      ++counters_.local_fits;
+      ++counters_.fits_ahead;
+      LocalModel lm = FitLocal(m, nb, s);
+      if (!lm.valid) continue;
+      tr.ahead = std::move(lm);
+      tr.ahead_at = s;
+    }
+  }
+
   std::vector<int> ChooseNeighbours(int m, const std::vector<uint8_t>& visible) const {
     std::vector<int> out;
     if (!model_) return out;
@@ -997,6 +1069,7 @@ class SessionImpl final : public Session {
       }
       FillMarker(m, t, &fits, &slot);
     }
+    FitAhead(t, fits);
     slot.emitted = true;
     ++emitted_;
     ++counters_.frames_out;
@@ -1195,23 +1268,25 @@ class SessionImpl final : public Session {
     // 1. Choose the model for this frame: the local model of the most rigidly
     // linked visible neighbours (refitted when they change), else the global
     // low-rank model, else none.
-    // Where the lookahead sees the marker again.
-    int64_t back = -1;
-    for (int64_t s = t + 1; s < pushed_ && back < 0; ++s)
-      if (At(s).in.observed[m]) back = s;
+    const int64_t back = ReturnAfter(m, t);
 
     Predictor choice = Predictor::kNone;
     bool deferred = false;
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
-      // Neighbours seen now, and where the marker returns, so the model can
-      // bridge the whole gap.
-      std::vector<uint8_t> usable = in.observed;
-      if (back >= 0) {
-        const Frame& ret = At(back).in;
-        for (int k = 0; k < markers_; ++k) usable[k] = usable[k] && ret.observed[k];
+      std::vector<uint8_t> usable;
+      std::vector<int> nb = GapNeighbours(m, t, back, &usable);
+      // A model fitted ahead for this very gap is taken while its neighbours
+      // are usable (a solve adopted since may rank them differently; the
+      // model is as good as one fitted now on the frames it had).
+      bool ahead_usable = gap_start && tr.ahead_at == t && tr.ahead.valid;
+      for (int k : tr.ahead.neighbours) ahead_usable = ahead_usable && usable[k];
+      if (ahead_usable) {
+        nb = tr.ahead.neighbours;
+        tr.local = std::move(tr.ahead);
+        tr.fitted_at = t;
       }
-      std::vector<int> nb = ChooseNeighbours(m, usable);
+      if (tr.ahead_at <= t) tr.ahead_at = -1;
       bool current_usable = tr.local.valid;
       for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
       if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
@@ -1439,6 +1514,15 @@ class SessionImpl final : public Session {
   bool solve_outstanding_ = false;
   int64_t next_solve_at_ = 0;
   std::vector<Track> tracks_;
+  // Every gap start in the frames not yet emitted, in frame order (see
+  // FitAhead): its frame, its marker, and how many gaps start on that frame.
+  struct GapStart {
+    int64_t frame;
+    int marker;
+    int together;
+  };
+  std::deque<GapStart> gap_starts_;
+  std::vector<uint8_t> ahead_usable_;  // FitAhead's scratch
   SessionCounters counters_;
   // The sanitised input of the recent frames again, marker-major (3 capacity x
   // M and capacity x M), for the window scans of the local fits: a fit reads
@@ -1480,6 +1564,7 @@ Status SessionOptions::Validate() const {
   if (max_fits_per_frame < 1) return bad("max_fits_per_frame", "must be >= 1");
   if (max_quick_fits_per_frame < 0) return bad("max_quick_fits_per_frame", "must be >= 0");
   if (quick_fit_frames < 4) return bad("quick_fit_frames", "must be >= 4");
+  if (fit_ahead_below < 0) return bad("fit_ahead_below", "must be >= 0");
   if (max_refits_per_frame < 0 || max_refits_per_frame > max_fits_per_frame)
     return bad("max_refits_per_frame", "must be in [0, max_fits_per_frame]");
   if (max_rank < 1) return bad("max_rank", "must be >= 1");

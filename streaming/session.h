@@ -102,6 +102,11 @@ struct SessionOptions {
   int max_refits_per_frame = 2;
   int max_quick_fits_per_frame = 2;
   int quick_fit_frames = 60;
+  // Fits ahead: a frame that spent fewer than this many fits fits, up to that
+  // many, the local models of gaps that start later in the lookahead (as the
+  // gap's first frame would), so markers that vanish together do not all
+  // cost their fits on one frame. 0 = off; no effect without lookahead.
+  int fit_ahead_below = 2;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
   // exp(-d / offset_decay_frames) with the frames d into the gap: a miss at
@@ -148,6 +153,7 @@ struct SessionCounters {
   uint64_t rejected_fills = 0;    // model fills beyond physical reach, replaced by a carry
   uint64_t local_fits = 0;        // local models fitted (the costly step of a fill)
   uint64_t quick_fits = 0;        // ... of them quick fits, for want of budget (max_fits_per_frame)
+  uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

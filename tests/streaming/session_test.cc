@@ -375,6 +375,74 @@ TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
         << "segment " << s;
 }
 
+// With a lookahead, the fits of markers that vanish together are made on the
+// frames before, while the gap is only in the lookahead (fit_ahead_below): the
+// gap's first frame fits nothing and flags no missed deadline, and every fill
+// is as good as with models fitted on that frame. Without fitting ahead the
+// same frame spends its whole budget (two full fits, three quick ones, one
+// marker carried).
+TEST(Session, GapsSeenInTheLookaheadAreFittedOnTheFramesBefore) {
+  Motion truth = RigidBodies(600, 6, 120.0, 9);
+  Motion input = truth;
+  for (int f = 300; f < 420; ++f)
+    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  struct Run {
+    uint64_t fits_on_first = 0, quick = 0, ahead = 0;
+    int flagged_near = 0;
+    Motion filled;
+  };
+  auto run = [&](int fit_ahead_below) {
+    SessionOptions o = Options(30);
+    o.max_fits_per_frame = 2;
+    o.max_refits_per_frame = 1;
+    o.max_quick_fits_per_frame = 3;
+    o.fit_ahead_below = fit_ahead_below;
+    Run r;
+    r.filled = input;
+    auto session = Session::Create(StreamInfo{"s", "", input.labels, 120.0, {}}, o);
+    EXPECT_TRUE(session.ok()) << session.status().ToString();
+    std::vector<RepairedFrame> out;
+    uint64_t fits_before = 0;
+    for (int f = 0; f < input.frame_count(); ++f) {
+      out.clear();
+      EXPECT_TRUE((*session)->Push(input.FrameAt(f), &out).ok());
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+      const SessionCounters& c = (*session)->counters();
+      for (const RepairedFrame& e : out) {
+        const int n = static_cast<int>(e.input.sequence);
+        r.filled.position_mm.row(n) = e.position_mm.transpose();
+        if (n == 300) r.fits_on_first = c.local_fits - fits_before;
+        if (n >= 300 && n < 310 && e.deadline_missed) ++r.flagged_near;
+      }
+      fits_before = c.local_fits;
+    }
+    out.clear();
+    (*session)->Flush(&out);
+    for (const RepairedFrame& e : out)
+      r.filled.position_mm.row(static_cast<int>(e.input.sequence)) = e.position_mm.transpose();
+    r.quick = (*session)->counters().quick_fits;
+    r.ahead = (*session)->counters().fits_ahead;
+    return r;
+  };
+  const Run ahead = run(2);
+  const Run now = run(0);
+  EXPECT_EQ(ahead.fits_on_first, 0u);
+  EXPECT_GE(ahead.ahead, 6u);
+  EXPECT_EQ(ahead.flagged_near, 0);
+  EXPECT_EQ(now.fits_on_first, 5u) << "six gaps start: two full fits and three quick ones";
+  EXPECT_EQ(now.ahead, 0u);
+  EXPECT_GE(now.flagged_near, 1);
+  EXPECT_LT(ahead.quick, now.quick);
+  // Each fill is as good as with the model fitted on the gap's first frame
+  // (better for the marker that frame had no budget for).
+  for (int s = 0; s < 6; ++s)
+    EXPECT_LT(MaxError(truth, ahead.filled, 4 * s + 1, 300, 420), MaxError(truth, now.filled, 4 * s + 1, 300, 420) + 0.1)
+        << "segment " << s;
+}
+
 TEST(SessionOptions, ValidateNamesTheBadField) {
   SessionOptions o;
   o.offset_decay_frames = -1;
@@ -397,6 +465,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.quick_fit_frames = 1;
   EXPECT_NE(o.Validate().message().find("quick_fit_frames"), std::string::npos);
+  o = SessionOptions();
+  o.fit_ahead_below = -1;
+  EXPECT_NE(o.Validate().message().find("fit_ahead_below"), std::string::npos);
 }
 
 TEST(SessionTiming, TimeConstantsBecomeFramesAtTheStreamRate) {
