@@ -102,10 +102,11 @@ struct SessionOptions {
   int max_refits_per_frame = 2;
   int max_quick_fits_per_frame = 2;
   int quick_fit_frames = 60;
-  // Fits ahead: a frame that spent fewer than this many fits fits, up to that
-  // many, the local models of gaps that start later in the lookahead (as the
-  // gap's first frame would), so markers that vanish together do not all
-  // cost their fits on one frame. 0 = off; no effect without lookahead.
+  // Fits ahead: where more gaps start on one frame than it has full fits for
+  // (max_fits_per_frame: markers vanishing together), the frames before it
+  // fit their local models, as that frame would, while the gaps are in the
+  // lookahead; each such frame up to this many fits, its own included.
+  // 0 = off; no effect without lookahead.
   int fit_ahead_below = 2;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
