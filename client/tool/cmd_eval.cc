@@ -317,6 +317,9 @@ int RunEval(const Args& args) {
             row.note = filled.status().message();
             continue;
           }
+          // Scored as a user gets them: float32, as mendd publishes them and
+          // `mend fill` writes them (so --via and in process agree to the bit).
+          if (!via) filled->motion.position_mm = filled->motion.position_mm.cast<float>().cast<double>();
           streaming::Mask unrec = streaming::Mask::Constant(input.frame_count(), input.marker_count(), false);
           for (int f = 0; f < input.frame_count(); ++f)
             for (int m = 0; m < input.marker_count(); ++m)
