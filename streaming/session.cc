@@ -465,7 +465,7 @@ struct Track {
   std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
   int64_t failed_at = -1;              // ... and its frame (-1: none)
   // A model fitted ahead for the gap that starts at frame ahead_at (see
-  // FitAhead); taken when that gap starts with the same neighbours.
+  // FitAhead); taken when that gap starts while its neighbours are usable.
   LocalModel ahead;
   int64_t ahead_at = -1;
 };
@@ -850,11 +850,12 @@ class SessionImpl final : public Session {
   }
 
   // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
-  // local models of gaps that start later in the lookahead are fitted now,
-  // earliest first, as their first frame would fit them (same neighbours,
-  // same frame, with the frames the lookahead holds now). Their first frame
-  // then takes the model instead of fitting, so the fits of markers that
-  // vanish together are spread over the frames before.
+  // local models of gaps that start later in the lookahead, on a frame where
+  // more gaps start than it has full fits for, are fitted now, earliest
+  // first, as their first frame would fit them (same neighbours, same frame,
+  // with the frames the lookahead holds now). That frame then takes them
+  // instead of fitting, so the fits of markers that vanish together are
+  // spread over the frames before.
   void FitAhead(int64_t t, int fits) {
     while (!gap_starts_.empty() && gap_starts_.front().frame <= t) gap_starts_.pop_front();
     if (opt_.method != SessionMethod::kLocal || !model_) return;
