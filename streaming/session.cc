@@ -849,6 +849,13 @@ class SessionImpl final : public Session {
     return ChooseNeighbours(m, *usable);
   }
 
+  // The track's local model is of neighbours nb and fitted less than the
+  // refit interval before t: it serves at t without a refit.
+  bool Current(const Track& tr, const std::vector<int>& nb, int64_t t) const {
+    return tr.local.valid && tr.local.neighbours == nb &&
+           (opt_.refit_interval_frames <= 0 || t - tr.fitted_at < opt_.refit_interval_frames);
+  }
+
   // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
   // local models of gaps that start later in the lookahead, on a frame where
   // more gaps start than it has full fits for, are fitted now, earliest
@@ -878,9 +885,7 @@ class SessionImpl final : public Session {
       if (!seen_until) continue;
       const std::vector<int> nb = GapNeighbours(m, s, ReturnAfter(m, s), &usable);
       if (nb.size() < 3) continue;
-      const bool reusable = tr.local.valid && !tr.local.quick && tr.local.neighbours == nb &&
-                            (opt_.refit_interval_frames <= 0 || s - tr.fitted_at < opt_.refit_interval_frames);
-      if (reusable) continue;  // its first frame will reuse the current model
+      if (Current(tr, nb, s) && !tr.local.quick) continue;  // its first frame will reuse the model
       ++fits;
       ++counters_.local_fits;
       ++counters_.fits_ahead;
@@ -1292,8 +1297,7 @@ class SessionImpl final : public Session {
       for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
       if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
       if (nb.size() >= 3) {
-        const bool same = tr.local.valid && tr.local.neighbours == nb &&
-                          (opt_.refit_interval_frames <= 0 || t - tr.fitted_at < opt_.refit_interval_frames);
+        const bool same = Current(tr, nb, t);
         // A model of the same neighbours fitted less than the refit interval
         // ago is reused, also when a new gap starts (a flickering marker).
         // A fit that failed (too few training frames) is not retried with
