@@ -39,7 +39,8 @@ bool Finite3(const VectorXd& p, int m, double limit) {
 // What a background window solve produces.
 struct Model {
   // Pair statistics: rankings_[m] = other markers ordered by the standard
-  // deviation of their distance to m (most rigid first).
+  // deviation of their distance to m plus proximity_weight times their mean
+  // distance (most rigid first, the nearer of equally rigid ones first).
   std::vector<std::vector<int>> rankings;
   MatrixXd distance_std_mm;  // markers x markers, +inf where unknown
   // Global model (aligned frame): reference shape, mean, basis.
@@ -305,8 +306,10 @@ class Job final : public WindowSolveJob {
     const int markers = static_cast<int>(obs.cols());
     auto model = std::make_shared<Model>();
 
-    // 1. Pair statistics (cost O(W M^2)).
+    // 1. Pair statistics (cost O(W M^2)): the rigidity of each pair, and the
+    // score neighbours are ranked by (SessionOptions::proximity_weight).
     model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
+    MatrixXd score = model->distance_std_mm;
     for (int a = 0; a < markers; ++a) {
       for (int b = a + 1; b < markers; ++b) {
         double s = 0, s2 = 0;
@@ -322,6 +325,7 @@ class Job final : public WindowSolveJob {
         const double mean = s / n;
         const double sd = std::sqrt(std::max(0.0, s2 / n - mean * mean));
         model->distance_std_mm(a, b) = model->distance_std_mm(b, a) = sd;
+        score(a, b) = score(b, a) = sd + options_.proximity_weight * mean;
       }
     }
     model->rankings.resize(markers);
@@ -329,9 +333,7 @@ class Job final : public WindowSolveJob {
       auto& r = model->rankings[m];
       for (int o = 0; o < markers; ++o)
         if (o != m && std::isfinite(model->distance_std_mm(m, o))) r.push_back(o);
-      std::sort(r.begin(), r.end(), [&](int p, int q) {
-        return model->distance_std_mm(m, p) < model->distance_std_mm(m, q);
-      });
+      std::sort(r.begin(), r.end(), [&](int p, int q) { return score(m, p) < score(m, q); });
     }
 
     // 2. Rigid normalisation and the global low-rank model.
@@ -1564,6 +1566,8 @@ Status SessionOptions::Validate() const {
   if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");
   if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
+  if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
+    return bad("proximity_weight", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");
   if (max_fits_per_frame < 1) return bad("max_fits_per_frame", "must be >= 1");

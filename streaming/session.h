@@ -6,7 +6,8 @@
 // session.cc and the survey, ../shared/reference):
 //   1. Local model (default predictor). From the window's pairwise distance
 //      statistics, the K visible markers most rigidly linked to m (smallest
-//      distance standard deviation) are chosen, and m is written as an affine
+//      distance standard deviation, ties within noise going to the nearer
+//      marker: proximity_weight) are chosen, and m is written as an affine
 //      combination of them plus a normal term,
 //          m = n_1 + sum_k a_k (n_k - n_1) + b * nu,  nu = (n_2-n_1) x (n_3-n_1) / |n_2-n_1|,
 //      fitted by weighted ridge least squares on window frames where all are
@@ -76,6 +77,16 @@ struct SessionOptions {
   // Local model: neighbours per missing marker, and the temporal weight scale
   // (frames; training frames at distance d from t weigh exp(-d / scale)).
   int neighbours = 6;
+  // A marker's candidate neighbours are ranked by the standard deviation of
+  // their distance to it plus proximity_weight times their mean distance (mm
+  // per mm): 0.25 mm per 100 mm, at the noise level of two markers on one
+  // segment (a distance std of 0.5-1 mm) and small against the tens of mm of
+  // a pair across a joint, so the nearer of nearly equally rigid markers
+  // ranks first (measured: README, Accuracy). Where the window
+  // has seen the marker only while the body stood still (a stream's first
+  // seconds, a T-pose), every std is noise and the ranking by std alone
+  // picks markers on other limbs as readily as its own segment's. 0 = std only.
+  double proximity_weight = 0.0025;
   double temporal_scale_frames = 240.0;
   // Pose similarity: a training frame whose neighbour shape differs from the
   // current one by d (RMS of pairwise distance changes, mm) weighs

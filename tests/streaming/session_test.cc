@@ -112,10 +112,13 @@ TEST(Session, LocalModelRecoversMarkerOnRigidSegmentExactly) {
     // interpolation by its backtested miss, which costs a fraction of a mm.
     EXPECT_LT(MaxError(truth, filled->motion, 6, 200, 440), lookahead == 0 ? 1e-2 : 0.5) << "lookahead " << lookahead;
     EXPECT_GT(filled->counters.local_fills, 0u);
-    // With the default (more, partly non-rigid, neighbours) it stays sub-millimetre.
+    // With the default (more, partly non-rigid, neighbours) it stays within a
+    // few mm. Which three non-rigid markers join the mates is arbitrary here:
+    // these segments are not joined, so the proximity term of the ranking
+    // says nothing about them (sub-millimetre by std alone, 4.1 mm with it).
     auto wide = FillByStreaming(input, Options(lookahead));
     ASSERT_TRUE(wide.ok());
-    EXPECT_LT(MaxError(truth, wide->motion, 6, 200, 440), 1.0) << "lookahead " << lookahead;
+    EXPECT_LT(MaxError(truth, wide->motion, 6, 200, 440), 5.0) << "lookahead " << lookahead;
   }
 }
 
@@ -443,6 +446,61 @@ TEST(Session, GapsSeenInTheLookaheadAreFittedOnTheFramesBefore) {
         << "segment " << s;
 }
 
+// A body that first turns and travels as a whole (every pairwise distance
+// constant up to measurement noise), then moves its segments as well; one
+// marker vanishes just as the segments start moving. While the window has
+// only seen it with the body still, the distance std of every pair is noise;
+// the proximity term ranks its own segment's markers first, so its model is
+// of its segment mates and stays exact once the other segments move.
+TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
+  const int segments = 6, frames = 600, still = 360, gap_end = 480;
+  const double rate = 120.0;
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Motion truth;
+  truth.rate_hz = rate;
+  truth.labels.resize(4 * segments);
+  for (int m = 0; m < 4 * segments; ++m) truth.labels[m] = "M" + std::to_string(m);
+  truth.Resize(frames, 4 * segments);
+  std::vector<Eigen::Vector3d> local(4 * segments), centre(segments), axis(segments);
+  for (int s = 0; s < segments; ++s) {
+    centre[s] = Eigen::Vector3d(400.0 * std::cos(s), 400.0 * std::sin(s), 900.0 + 150.0 * s);
+    axis[s] = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+    for (int k = 0; k < 4; ++k) local[4 * s + k] = 50.0 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+  }
+  Motion input;
+  for (int f = 0; f < frames; ++f) {
+    const double time = f / rate, moving = std::max(0.0, (f - still) / rate);
+    const Eigen::Matrix3d body = Eigen::AngleAxisd(0.8 * time, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                                 Eigen::AngleAxisd(0.3 * std::sin(time), Eigen::Vector3d::UnitX()).toRotationMatrix();
+    const Eigen::Vector3d travel(300.0 * time, 200.0 * std::sin(time), 0.0);
+    for (int s = 0; s < segments; ++s) {
+      const Eigen::Matrix3d seg = Eigen::AngleAxisd(0.9 * std::sin(2.0 * moving), axis[s]).toRotationMatrix();
+      for (int k = 0; k < 4; ++k) {
+        const int m = 4 * s + k;
+        const Eigen::Vector3d noise(0.3 * n(rng), 0.3 * n(rng), 0.3 * n(rng));
+        truth.position_mm.block<1, 3>(f, 3 * m) = (body * (centre[s] + seg * local[m]) + travel + noise).transpose();
+        truth.observed(f, m) = true;
+      }
+    }
+  }
+  input = truth;
+  for (int f = still; f < gap_end; ++f) input.observed(f, 1) = false;
+  auto fill = [&](double proximity_weight) {
+    SessionOptions o = Options(0);
+    o.window_frames = 480;
+    o.neighbours = 3;
+    o.proximity_weight = proximity_weight;
+    auto filled = FillByStreaming(input, o);
+    EXPECT_TRUE(filled.ok()) << filled.status().ToString();
+    return MaxError(truth, filled->motion, 1, still, gap_end);
+  };
+  const double nearest = fill(SessionOptions().proximity_weight);
+  const double std_only = fill(0.0);
+  EXPECT_LT(nearest, 5.0) << "the model of its own segment's markers misses by noise only";
+  EXPECT_GT(std_only, 4.0 * nearest) << "by distance std alone the neighbours are whichever noise ranks first";
+}
+
 TEST(SessionOptions, ValidateNamesTheBadField) {
   SessionOptions o;
   o.offset_decay_frames = -1;
@@ -468,6 +526,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.fit_ahead_below = -1;
   EXPECT_NE(o.Validate().message().find("fit_ahead_below"), std::string::npos);
+  o = SessionOptions();
+  o.proximity_weight = -0.1;
+  EXPECT_NE(o.Validate().message().find("proximity_weight"), std::string::npos);
 }
 
 TEST(SessionTiming, TimeConstantsBecomeFramesAtTheStreamRate) {
