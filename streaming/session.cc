@@ -366,15 +366,6 @@ class Job final : public WindowSolveJob {
 };
 
 // ---------------------------------------------------------------------------
-// The local model of one marker: m = n1 + sum_k a_k (n_k - n1) + b nu.
-struct LocalModel {
-  std::vector<int> neighbours;
-  VectorXd coef;
-  double rms_mm = 0;
-  bool valid = false;
-  bool quick = false;  // fitted on a short span for want of budget: refit when there is
-};
-
 // Design rows of the local model for positions p (3 x P block). Sizes are
 // bounded by SessionOptions::neighbours <= 12, so these stay off the heap and
 // their products are expanded inline rather than sent through GEMM.
@@ -383,6 +374,18 @@ using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMaj
 using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
 using LocalNormalVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxLocalParams, 1>;
+
+// The local model of one marker: m = n1 + sum_k a_k (n_k - n1) + b nu.
+struct LocalModel {
+  std::vector<int> neighbours;
+  VectorXd coef;
+  double rms_mm = 0;
+  bool valid = false;
+  bool quick = false;  // fitted on a short span for want of budget: refit when there is
+  // (G + ridge)^-1 of the fit, times the training weights' sum over the
+  // parameter count: LocalLeverage's scale (see there).
+  LocalNormalMatrix leverage_form;
+};
 
 // The design of the local model from its neighbours' points: pts[i] points
 // at neighbour i's 3 coordinates.
@@ -450,6 +453,23 @@ Vector3d LocalPredict(const LocalModel& lm, const VectorXd& p) {
   const double* pts[kMaxLocalParams];
   for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = p.data() + 3 * lm.neighbours[i];
   return LocalPredictOf(lm, pts);
+}
+
+// The leverage of the neighbours' configuration in frame `p` relative to the
+// model's training frames: tr(A G^-1 A') (A the design at p, G the weighted
+// normal matrix) over its weighted mean on the training frames, P / sum w.
+// About 1 where the neighbours sit as they did in training; far above 1
+// where the model extrapolates (a configuration it never saw the marker in),
+// and its fit residual then says nothing of its miss. 1 when degenerate.
+double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
+  if (!lm.valid || lm.leverage_form.rows() != lm.coef.size()) return 1.0;
+  const double* pts[kMaxLocalParams];
+  for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = p.data() + 3 * lm.neighbours[i];
+  LocalDesignMatrix a;
+  Vector3d o;
+  if (!LocalDesignOf(static_cast<int>(lm.neighbours.size()), pts, &a, &o)) return 1.0;
+  const double r = (a * lm.leverage_form * a.transpose()).trace();
+  return std::isfinite(r) ? r : 1.0;
 }
 
 enum class Predictor { kNone, kLocal, kGlobal, kHold };
@@ -1025,8 +1045,10 @@ class SessionImpl final : public Session {
     const double ridge = opt_.ridge * g.trace() / params;
     LocalNormalMatrix gr = g;
     gr.diagonal().array() += ridge;
-    lm.coef = gr.ldlt().solve(h);
+    const auto ldlt = gr.ldlt();
+    lm.coef = ldlt.solve(h);
     if (!lm.coef.allFinite()) return lm;
+    lm.leverage_form = ldlt.solve(LocalNormalMatrix::Identity(params, params)) * (wsum / params);
     // Weighted residual sum of squares from the normal equations:
     // sum w |y - A c|^2 = sum w |y|^2 - 2 c'h + c'G c (G without the ridge).
     const double res = std::max(0.0, yy - 2.0 * lm.coef.dot(h) + lm.coef.dot(g * lm.coef));
@@ -1405,7 +1427,12 @@ class SessionImpl final : public Session {
       if (choice != Predictor::kNone && ResidualAt(choice, lm, m, t - 1, &r0) && PredictAt(choice, lm, m, t, &pt)) {
         const Vector3d v0 = ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
         value = pt + offset_keep_ * (r0 + 0.5 * v0);
-        model_err = choice == Predictor::kLocal ? lm.rms_mm : (model_ ? model_->global_rms_mm : 10.0);
+        // The local model's residual, scaled by how far it extrapolates: a
+        // miss grows with the distance (sqrt of the leverage) from the
+        // configurations it was fitted on.
+        model_err = choice == Predictor::kLocal
+                        ? lm.rms_mm * std::sqrt(std::max(1.0, LocalLeverage(lm, PositionsAt(t))))
+                        : (model_ ? model_->global_rms_mm : 10.0);
         (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
       } else {
         choice = Predictor::kNone;

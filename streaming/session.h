@@ -35,6 +35,12 @@
 //      offset_decay_frames), over the last bridge_hermite_frames by a cubic
 //      Hermite that also matches the step at g. A change of model mid-gap
 //      re-anchors the offset, so the output never jumps.
+//   4. Error estimate. A predicted marker's is the local model's fit residual
+//      times the square root of its leverage at the frame (how far the
+//      neighbours' configuration lies from those it was fitted on; the
+//      residual alone says nothing where the model extrapolates), a bridged
+//      one's the fusion's backtested miss; both grow with the distance to the
+//      nearest frame where the marker is known.
 //
 // Threading: a Session is not thread safe; one thread (or strand) owns it. The
 // only work meant for another thread is WindowSolveJob::Run(), which touches

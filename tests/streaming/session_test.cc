@@ -447,13 +447,10 @@ TEST(Session, GapsSeenInTheLookaheadAreFittedOnTheFramesBefore) {
 }
 
 // A body that first turns and travels as a whole (every pairwise distance
-// constant up to measurement noise), then moves its segments as well; one
-// marker vanishes just as the segments start moving. While the window has
-// only seen it with the body still, the distance std of every pair is noise;
-// the proximity term ranks its own segment's markers first, so its model is
-// of its segment mates and stays exact once the other segments move.
-TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
-  const int segments = 6, frames = 600, still = 360, gap_end = 480;
+// constant up to 0.3 mm of measurement noise) for `still` frames, then moves
+// its 6 segments (4 markers each) as well.
+Motion StillThenMoving(int frames, int still) {
+  const int segments = 6;
   const double rate = 120.0;
   std::mt19937_64 rng(21);
   std::normal_distribution<double> n(0.0, 1.0);
@@ -468,7 +465,6 @@ TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
     axis[s] = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
     for (int k = 0; k < 4; ++k) local[4 * s + k] = 50.0 * Eigen::Vector3d(n(rng), n(rng), n(rng));
   }
-  Motion input;
   for (int f = 0; f < frames; ++f) {
     const double time = f / rate, moving = std::max(0.0, (f - still) / rate);
     const Eigen::Matrix3d body = Eigen::AngleAxisd(0.8 * time, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
@@ -484,7 +480,17 @@ TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
       }
     }
   }
-  input = truth;
+  return truth;
+}
+
+// One marker vanishes just as the segments start moving. While the window
+// has only seen it with the body still, the distance std of every pair is
+// noise; the proximity term ranks its own segment's markers first, so its
+// model is of its segment mates and stays exact once the other segments move.
+TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
+  const int still = 360, gap_end = 480;
+  const Motion truth = StillThenMoving(600, still);
+  Motion input = truth;
   for (int f = still; f < gap_end; ++f) input.observed(f, 1) = false;
   auto fill = [&](double proximity_weight) {
     SessionOptions o = Options(0);
@@ -499,6 +505,33 @@ TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
   const double std_only = fill(0.0);
   EXPECT_LT(nearest, 5.0) << "the model of its own segment's markers misses by noise only";
   EXPECT_GT(std_only, 4.0 * nearest) << "by distance std alone the neighbours are whichever noise ranks first";
+}
+
+// The same marker, with its 6 neighbours ranked by std alone: most are on
+// other segments, and once those move the model extrapolates. Fitted on
+// frames where they only turned as one, its design spans 3 of its 6
+// directions, so its fit residual is noise-level however far the neighbours
+// move; the error estimate must not be: it grows with the model's leverage.
+TEST(Session, ErrorEstimateGrowsWhereTheLocalModelExtrapolates) {
+  const int still = 360, gap_end = 480;
+  const Motion truth = StillThenMoving(600, still);
+  Motion input = truth;
+  for (int f = still; f < gap_end; ++f) input.observed(f, 1) = false;
+  SessionOptions o = Options(0);
+  o.window_frames = 480;
+  o.proximity_weight = 0.0;
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  int big = 0, flagged = 0;
+  for (int f = still; f < gap_end; ++f) {
+    ASSERT_EQ(filled->states[f][1], MarkerState::kPredicted);
+    const double e = (filled->motion.position_mm.block<1, 3>(f, 3) - truth.position_mm.block<1, 3>(f, 3)).norm();
+    if (e < 20.0) continue;
+    ++big;
+    if (filled->error_mm(f, 1) >= e / 3.0) ++flagged;
+  }
+  ASSERT_GT(big, 30) << "the scenario must make the model miss";
+  EXPECT_GT(flagged, big * 9 / 10) << "misses over 20 mm estimated within 3x";
 }
 
 TEST(SessionOptions, ValidateNamesTheBadField) {
