@@ -1464,8 +1464,12 @@ class SessionImpl final : public Session {
     double d_frames = double(t - tr.last_seen);
     if (back >= 0) d_frames = std::min(d_frames, double(back - t));
     const double d_s = d_frames / rate;
-    const double err = model_err < 0 ? 2.0 + (back >= 0 ? 600.0 * d_s * d_s : 400.0 * d_s)
-                                     : (model_err + 1.0) * (1.0 + 2.0 * d_s);
+    double err = model_err < 0 ? 2.0 + (back >= 0 ? 600.0 * d_s * d_s : 400.0 * d_s)
+                               : (model_err + 1.0) * (1.0 + 2.0 * d_s);
+    // A bridge starts from the value published at t - 1, and so starts with
+    // its miss, which it takes out evenly over the frames to the return.
+    if (back > t && InRing(t - 1) && At(t - 1).emitted && !At(t - 1).in.observed[m])
+      err = std::max(err, double(At(t - 1).error_mm(m)) * double(back - t) / double(back - t + 1));
     slot->error_mm(m) = static_cast<float>(err);
   }
 

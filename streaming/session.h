@@ -39,8 +39,9 @@
 //      times the square root of its leverage at the frame (how far the
 //      neighbours' configuration lies from those it was fitted on; the
 //      residual alone says nothing where the model extrapolates), a bridged
-//      one's the fusion's backtested miss; both grow with the distance to the
-//      nearest frame where the marker is known.
+//      one's the fusion's backtested miss or, if larger, the miss of the value
+//      the bridge starts from, falling evenly to the return; both grow with
+//      the distance to the nearest frame where the marker is known.
 //
 // Threading: a Session is not thread safe; one thread (or strand) owns it. The
 // only work meant for another thread is WindowSolveJob::Run(), which touches

@@ -517,21 +517,30 @@ TEST(Session, ErrorEstimateGrowsWhereTheLocalModelExtrapolates) {
   const Motion truth = StillThenMoving(600, still);
   Motion input = truth;
   for (int f = still; f < gap_end; ++f) input.observed(f, 1) = false;
-  SessionOptions o = Options(0);
-  o.window_frames = 480;
-  o.proximity_weight = 0.0;
-  auto filled = FillByStreaming(input, o);
-  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
-  int big = 0, flagged = 0;
-  for (int f = still; f < gap_end; ++f) {
-    ASSERT_EQ(filled->states[f][1], MarkerState::kPredicted);
-    const double e = (filled->motion.position_mm.block<1, 3>(f, 3) - truth.position_mm.block<1, 3>(f, 3)).norm();
-    if (e < 20.0) continue;
-    ++big;
-    if (filled->error_mm(f, 1) >= e / 3.0) ++flagged;
+  // Causal: every gap frame predicted. With lookahead the last 30 are
+  // bridged from the last predicted value, and start with its miss.
+  for (int lookahead : {0, 30}) {
+    SessionOptions o = Options(lookahead);
+    o.window_frames = 480;
+    o.proximity_weight = 0.0;
+    auto filled = FillByStreaming(input, o);
+    ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+    int big = 0, flagged = 0, bridged = 0;
+    for (int f = still; f < gap_end; ++f) {
+      const MarkerState state = filled->states[f][1];
+      ASSERT_EQ(state, f < gap_end - lookahead ? MarkerState::kPredicted : MarkerState::kFilled) << f;
+      const double e = (filled->motion.position_mm.block<1, 3>(f, 3) - truth.position_mm.block<1, 3>(f, 3)).norm();
+      if (e < 20.0) continue;
+      ++big;
+      if (state == MarkerState::kFilled) ++bridged;
+      if (filled->error_mm(f, 1) >= e / 3.0) ++flagged;
+    }
+    ASSERT_GT(big, 30) << "the scenario must make the model miss";
+    if (lookahead > 0) {
+      ASSERT_GT(bridged, 10) << "and the bridge start with the miss";
+    }
+    EXPECT_GT(flagged, big * 9 / 10) << "misses over 20 mm estimated within 3x, lookahead " << lookahead;
   }
-  ASSERT_GT(big, 30) << "the scenario must make the model miss";
-  EXPECT_GT(flagged, big * 9 / 10) << "misses over 20 mm estimated within 3x";
 }
 
 TEST(SessionOptions, ValidateNamesTheBadField) {
