@@ -493,7 +493,7 @@ struct Track {
 };
 
 struct Slot {
-  Frame in;                 // sanitised input
+  Frame in;                 // sanitised input (positions and residuals moved out at emission)
   VectorXd out;             // repaired positions (after emission)
   std::vector<MarkerState> state;
   Eigen::VectorXf error_mm;
@@ -541,6 +541,8 @@ class SessionImpl final : public Session {
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
     scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(scan_capacity_, markers_);
+    scan_words_ = (markers_ + 63) / 64;
+    scan_bits_.assign(static_cast<size_t>(scan_capacity_) * scan_words_, 0);
     basis_.resize(0, 0);
     mean_.resize(0);
     gram_.resize(0, 0);
@@ -572,9 +574,12 @@ class SessionImpl final : public Session {
     ++counters_.frames_in;
     {
       const int c = ScanColumn(pushed_);
+      uint64_t* bits = &scan_bits_[static_cast<size_t>(c) * scan_words_];
+      std::fill(bits, bits + scan_words_, uint64_t{0});
       for (int m = 0; m < markers_; ++m) {
         scan_pos_.col(m).segment<3>(3 * c) = slot.in.position_mm.segment<3>(3 * m);
         scan_obs_(c, m) = slot.in.observed[m];
+        if (slot.in.observed[m]) bits[m / 64] |= uint64_t{1} << (m % 64);
       }
     }
     AppendToChunk(slot.in);
@@ -652,6 +657,20 @@ class SessionImpl final : public Session {
   // Marker m observed in the input of frame n (in the ring).
   bool ObservedAt(int64_t n, int m) const {
     return InScan(n) ? scan_obs_(ScanColumn(n), m) != 0 : At(n).in.observed[m] != 0;
+  }
+
+  // The bit set of `markers` (and of `also`, if >= 0) in scan_bits_' layout.
+  void MaskOf(const std::vector<int>& markers, int also, std::vector<uint64_t>* mask) const {
+    mask->assign(static_cast<size_t>(scan_words_), 0);
+    for (int k : markers) (*mask)[k / 64] |= uint64_t{1} << (k % 64);
+    if (also >= 0) (*mask)[also / 64] |= uint64_t{1} << (also % 64);
+  }
+  // Every marker of `mask` observed in the input of scan column c.
+  bool AllObserved(int c, const std::vector<uint64_t>& mask) const {
+    const uint64_t* bits = &scan_bits_[static_cast<size_t>(c) * scan_words_];
+    for (int w = 0; w < scan_words_; ++w)
+      if ((bits[w] & mask[w]) != mask[w]) return false;
+    return true;
   }
 
   // LocalPredict on frame n's input in the scan copy (column c), where every
@@ -826,7 +845,9 @@ class SessionImpl final : public Session {
     if (s.align_version != reference_version_) {
       s.align_version = reference_version_;
       s.coef_version = 0;
-      const VectorXd& p = s.in.position_mm;
+      // Observed entries only: the input's, or (emitted, the input moved out)
+      // the published values, equal to them bit for bit.
+      const VectorXd& p = s.emitted ? s.out : s.in.position_mm;
       const std::vector<uint8_t>& use = s.in.observed;
       s.align_ok = AlignToReference(p, use, &s.global_t);
       if (s.align_ok) {
@@ -959,7 +980,9 @@ class SessionImpl final : public Session {
         shape_now2.push_back(l2);
         inv_2l.push_back(l2 > 1e-18 ? 0.5 / std::sqrt(l2) : 0.0);
       }
-    Eigen::Matrix<double, 3, kMaxLocalParams> pts;
+    const double* cols[kMaxLocalParams];
+    for (int i = 0; i < k; ++i) cols[i] = scan_pos_.col(neighbours[i]).data();
+    MaskOf(neighbours, m, &fit_mask_);
     std::vector<Candidate>& candidates = fit_candidates_;
     std::vector<double>& pose_d2 = fit_pose_d2_;
     candidates.clear();
@@ -983,18 +1006,17 @@ class SessionImpl final : public Session {
     for (int64_t s = first, step = 1; s < end; s += step) {
       step = s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1);
       const int c = ScanColumn(s);
-      if (!scan_obs_(c, m)) continue;
-      bool all = true;
-      for (int n : neighbours) all = all && scan_obs_(c, n);
-      if (!all) continue;
-      for (int i = 0; i < k; ++i) pts.col(i) = scan_pos_.col(neighbours[i]).segment<3>(3 * c);
+      if (!AllObserved(c, fit_mask_)) continue;
       double d2 = 0;
       int p = 0;
-      for (int i = 0; i < k; ++i)
+      for (int i = 0; i < k; ++i) {
+        const Vector3d a = Eigen::Map<const Vector3d>(cols[i] + 3 * c);
         for (int j = i + 1; j < k; ++j, ++p) {
-          const double d = ((pts.col(i) - pts.col(j)).squaredNorm() - shape_now2[p]) * inv_2l[p];
+          const Vector3d ab = a - Eigen::Map<const Vector3d>(cols[j] + 3 * c);
+          const double d = (ab.squaredNorm() - shape_now2[p]) * inv_2l[p];
           d2 += d * d;
         }
+      }
       d2 /= std::max(1, p);
       pose_d2.push_back(d2);
       candidates.push_back({0.0, 0.0, s});
@@ -1103,8 +1125,16 @@ class SessionImpl final : public Session {
     slot.emitted = true;
     ++emitted_;
     ++counters_.frames_out;
+    // The input's positions and residuals go out with the frame, not copied:
+    // from here on its observed values are read from slot.out, equal to them
+    // bit for bit (PositionsAt, GlobalView), and the ring holds the window
+    // once less.
     RepairedFrame rf;
-    rf.input = in;
+    rf.input.sequence = in.sequence;
+    rf.input.capture_time_ns = in.capture_time_ns;
+    rf.input.position_mm = std::move(slot.in.position_mm);
+    rf.input.observed = in.observed;
+    rf.input.residual_mm = std::move(slot.in.residual_mm);
     rf.position_mm = slot.out;
     rf.state = slot.state;
     rf.error_mm = slot.error_mm;
@@ -1203,11 +1233,11 @@ class SessionImpl final : public Session {
     for (int64_t a = last; a >= first && n < kSamples; a -= stride) {
       Vector3d r0m, r0, r1, r1p, mid;
       const int64_t half = h / 2;
+      if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
       if (!ResidualAt(p, lm, m, a - 1, &r0m) || !ResidualAt(p, lm, m, a, &r0) ||
           !ResidualAt(p, lm, m, a + h, &r1) || !ResidualAt(p, lm, m, a + h + 1, &r1p) ||
           !ResidualAt(p, lm, m, a + half, &mid))
         continue;
-      if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
       const Vector3d guess = InterpolateResidual(p, r0, r0 - r0m, r1, r1p - r1, double(h), double(half));
       sum += (guess - mid).norm();
       ++n;
@@ -1568,6 +1598,11 @@ class SessionImpl final : public Session {
   int scan_capacity_ = 1;
   MatrixXd scan_pos_;
   Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic> scan_obs_;
+  // scan_obs_ again as bits, scan_words_ 64-bit words per column: a fit tests
+  // its K + 1 markers at a frame with one AND per word.
+  int scan_words_ = 1;
+  std::vector<uint64_t> scan_bits_;
+  std::vector<uint64_t> fit_mask_;  // FitLocal's scratch
 };
 
 }  // namespace
