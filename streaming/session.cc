@@ -406,11 +406,24 @@ bool LocalDesignOf(int k, const double* const* pts, LocalDesignMatrix* a, Vector
 
 // The local model's value from its neighbours' points (pts as in
 // LocalDesignOf); n_1 when the design is degenerate.
+// The design's columns are summed as they are formed, without the matrix
+// (this runs for every predicted marker-frame and every backtest frame).
 Vector3d LocalPredictOf(const LocalModel& lm, const double* const* pts) {
-  LocalDesignMatrix a;
-  Vector3d o = Vector3d::Zero();
-  if (!LocalDesignOf(static_cast<int>(lm.neighbours.size()), pts, &a, &o)) return o;
-  return o + a.lazyProduct(lm.coef);
+  const int k = static_cast<int>(lm.neighbours.size());
+  const Vector3d n1 = Eigen::Map<const Vector3d>(pts[0]);
+  if (k < 2) return n1;
+  const double* c = lm.coef.data();
+  const Vector3d e1 = Eigen::Map<const Vector3d>(pts[1]) - n1;
+  Vector3d sum = c[0] * e1;
+  if (k >= 3) {
+    const double len = e1.norm();
+    if (!(len > 1e-9)) return n1;
+    const Vector3d e2 = Eigen::Map<const Vector3d>(pts[2]) - n1;
+    sum += c[1] * e2;
+    for (int i = 3; i < k; ++i) sum += c[i - 1] * (Eigen::Map<const Vector3d>(pts[i]) - n1);
+    sum += c[k - 1] * (e1.cross(e2) / len);
+  }
+  return n1 + sum;
 }
 
 // The weighted normal equations of the local model over training frames
