@@ -149,13 +149,19 @@ bool Daemon::PostOrWait(StreamEntry& entry, F&& task) {
   };
   uint64_t progress = all_progress();
   int64_t progress_ns = SteadyNowNs();
+  // A full queue is let drain by a share (1/16) before this thread posts
+  // again, sleeping 250 us between looks: a producer faster than the worker
+  // then wakes this thread once per burst of frames, not once per frame
+  // (every wake-up costs the worker a share of the same 2 cores).
+  const int resume_at = limit - std::max(1, limit / 16);
   for (int spin = 1; !stop_ingest_.load(std::memory_order_relaxed); ++spin) {
-    std::this_thread::sleep_for(std::chrono::microseconds(50));
-    if (entry.Post(limit, std::move(task))) return true;
+    std::this_thread::sleep_for(std::chrono::microseconds(spin == 1 ? 50 : 250));
+    if (entry.queued.load(std::memory_order_relaxed) <= resume_at && entry.Post(limit, std::move(task)))
+      return true;
     const int64_t now = SteadyNowNs();
     const int64_t busy_since = entry.busy_since_ns.load(std::memory_order_relaxed);
     if (busy_since != 0 && now - busy_since >= wait_ns) break;  // its worker is stuck in it
-    if (spin % 20 == 0) {  // about every millisecond
+    if (spin % 4 == 0) {  // about every millisecond
       if (const uint64_t p = all_progress(); p != progress) {
         progress = p;
         progress_ns = now;
