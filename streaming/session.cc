@@ -1375,8 +1375,13 @@ class SessionImpl final : public Session {
                                      (opt_.refit_interval_frames <= 0 || t - tr.failed_at < opt_.refit_interval_frames);
         // A model that is only due for its periodic refit keeps serving when
         // this frame has already spent its refit budget (the refits of markers
-        // that vanished together are spread over the following frames).
-        const bool stale_only = tr.local.valid && tr.local.neighbours == nb && !same && !gap_start;
+        // that vanished together are spread over the following frames). So
+        // does one whose neighbours are all still usable but no longer the
+        // first choice (a solve adopted mid-gap ranks them differently, or a
+        // better-ranked marker is back): every marker of a burst would
+        // otherwise refit on the frame a solve is adopted.
+        const bool stale_only = tr.local.valid && !gap_start && !same &&
+                                (tr.local.neighbours == nb || current_usable);
         // A quick model is refitted in full as soon as the frame has refit
         // budget left (max_refits_per_frame <= max_fits_per_frame).
         const bool refit_quick = tr.local.quick && *fits < opt_.max_refits_per_frame;
