@@ -553,7 +553,6 @@ class SessionImpl final : public Session {
     gap_starts_.clear();
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
-    scan_obs_ = Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic>::Zero(scan_capacity_, markers_);
     scan_words_ = (markers_ + 63) / 64;
     scan_bits_.assign(static_cast<size_t>(scan_capacity_) * scan_words_, 0);
     basis_.resize(0, 0);
@@ -591,7 +590,6 @@ class SessionImpl final : public Session {
       std::fill(bits, bits + scan_words_, uint64_t{0});
       for (int m = 0; m < markers_; ++m) {
         scan_pos_.col(m).segment<3>(3 * c) = slot.in.position_mm.segment<3>(3 * m);
-        scan_obs_(c, m) = slot.in.observed[m];
         if (slot.in.observed[m]) bits[m / 64] |= uint64_t{1} << (m % 64);
       }
     }
@@ -663,13 +661,17 @@ class SessionImpl final : public Session {
   Slot& At(int64_t n) { return ring_[n - ring_base_]; }
   const Slot& At(int64_t n) const { return ring_[n - ring_base_]; }
   bool InRing(int64_t n) const { return n >= ring_base_ && n < pushed_; }
-  // Column of frame n in scan_pos_ / scan_obs_ (valid for the last
+  // Column of frame n in scan_pos_ / scan_bits_ (valid for the last
   // window + lookahead + 2 frames, all a local fit reads).
   int ScanColumn(int64_t n) const { return static_cast<int>(n % scan_capacity_); }
   bool InScan(int64_t n) const { return n >= 0 && n < pushed_ && n >= pushed_ - scan_capacity_; }
   // Marker m observed in the input of frame n (in the ring).
   bool ObservedAt(int64_t n, int m) const {
-    return InScan(n) ? scan_obs_(ScanColumn(n), m) != 0 : At(n).in.observed[m] != 0;
+    return InScan(n) ? ScanObserved(ScanColumn(n), m) : At(n).in.observed[m] != 0;
+  }
+  // Marker m observed in the input of scan column c.
+  bool ScanObserved(int c, int m) const {
+    return (scan_bits_[static_cast<size_t>(c) * scan_words_ + m / 64] >> (m % 64)) & 1u;
   }
 
   // The bit set of `markers` (and of `also`, if >= 0) in scan_bits_' layout.
@@ -1189,7 +1191,7 @@ class SessionImpl final : public Session {
         if (InScan(n)) {
           const int c = ScanColumn(n);
           bool all = true;
-          for (int k : lm.neighbours) all = all && scan_obs_(c, k);
+          for (int k : lm.neighbours) all = all && ScanObserved(c, k);
           if (all) {
             *out = LocalPredictScan(lm, c);
             return true;
@@ -1213,7 +1215,7 @@ class SessionImpl final : public Session {
   // The value of m at frame n if m is known there (observed, or published).
   bool KnownAt(int m, int64_t n, Vector3d* out) const {
     if (!InRing(n)) return false;
-    if (InScan(n) && scan_obs_(ScanColumn(n), m)) {  // observed: the input's value (see PredictAt)
+    if (InScan(n) && ScanObserved(ScanColumn(n), m)) {  // observed: the input's value (see PredictAt)
       *out = scan_pos_.col(m).segment<3>(3 * ScanColumn(n));
       return true;
     }
@@ -1611,13 +1613,12 @@ class SessionImpl final : public Session {
   std::vector<uint8_t> ahead_usable_;  // FitAhead's scratch
   SessionCounters counters_;
   // The sanitised input of the recent frames again, marker-major (3 capacity x
-  // M and capacity x M), for the window scans of the local fits: a fit reads
-  // its K + 1 markers' columns, not every frame's whole row.
+  // M), for the window scans of the local fits: a fit reads its K + 1
+  // markers' columns, not every frame's whole row. Which markers each frame
+  // saw: scan_words_ 64-bit words per column, so a fit tests its K + 1
+  // markers at a frame with one AND per word.
   int scan_capacity_ = 1;
   MatrixXd scan_pos_;
-  Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic> scan_obs_;
-  // scan_obs_ again as bits, scan_words_ 64-bit words per column: a fit tests
-  // its K + 1 markers at a frame with one AND per word.
   int scan_words_ = 1;
   std::vector<uint64_t> scan_bits_;
   std::vector<uint64_t> fit_mask_;  // FitLocal's scratch
