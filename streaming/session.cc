@@ -1382,8 +1382,8 @@ class SessionImpl final : public Session {
         // first choice (a solve adopted mid-gap ranks them differently, or a
         // better-ranked marker is back): every marker of a burst would
         // otherwise refit on the frame a solve is adopted.
-        const bool stale_only = tr.local.valid && !gap_start && !same &&
-                                (tr.local.neighbours == nb || current_usable);
+        // (Neighbours equal to nb are usable, so current_usable covers both.)
+        const bool can_wait = current_usable && !gap_start && !same;
         // A quick model is refitted in full as soon as the frame has refit
         // budget left (max_refits_per_frame <= max_fits_per_frame).
         const bool refit_quick = tr.local.quick && *fits < opt_.max_refits_per_frame;
@@ -1391,7 +1391,7 @@ class SessionImpl final : public Session {
         const bool quick_budget = *fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
         if (same && !refit_quick) {
           choice = Predictor::kLocal;
-        } else if (stale_only && *fits >= opt_.max_refits_per_frame) {
+        } else if (can_wait && *fits >= opt_.max_refits_per_frame) {
           choice = Predictor::kLocal;
         } else if (failed_recently) {
           if (current_usable) choice = Predictor::kLocal;  // keep the model we have

@@ -65,7 +65,6 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
         }
       }
     }
-    before = c;
     if (auto job = (*session)->TakeWindowSolve()) {
       job->Run();
       (*session)->AdoptWindowSolve(std::move(job));
