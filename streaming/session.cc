@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -429,13 +430,17 @@ Vector3d LocalPredictOf(const LocalModel& lm, const double* const* pts) {
 // The weighted normal equations of the local model over training frames
 // ((column in the marker-major `positions`, 3 x capacity rows per marker), weight), with P = number of
 // neighbours known at compile time: G = sum w A'A, h = sum w A'y,
-// yy = sum w |y|^2, wsum = sum w (frames whose design is degenerate skipped).
+// yy = sum w |y|^2, wsum = sum w, a_sum = sum w A, y_sum = sum w y (frames
+// whose design is degenerate skipped).
 template <int P>
 void AccumulateLocalNormal(const LocalModel& lm, int m, const MatrixXd& positions,
                            const std::vector<std::pair<int, double>>& rows, LocalNormalMatrix* g_out,
-                           LocalNormalVector* h_out, double* yy, double* wsum) {
+                           LocalNormalVector* h_out, double* yy, double* wsum, LocalDesignMatrix* a_sum,
+                           Vector3d* y_sum) {
   Eigen::Matrix<double, P, P> g = Eigen::Matrix<double, P, P>::Zero();
   Eigen::Matrix<double, P, 1> h = Eigen::Matrix<double, P, 1>::Zero();
+  Eigen::Matrix<double, 3, P> as = Eigen::Matrix<double, 3, P>::Zero();
+  Vector3d ys = Vector3d::Zero();
   Eigen::Matrix<double, 3, P> a;
   const double* base[P];
   for (int i = 0; i < P; ++i) base[i] = positions.col(lm.neighbours[static_cast<size_t>(i)]).data();
@@ -455,10 +460,14 @@ void AccumulateLocalNormal(const LocalModel& lm, int m, const MatrixXd& position
     }
     *yy += w * y.squaredNorm();
     *wsum += w;
+    as += wa;
+    ys += w * y;
   }
   g.template triangularView<Eigen::StrictlyUpper>() = g.transpose();
   *g_out = g;
   *h_out = h;
+  *a_sum = as;
+  *y_sum = ys;
 }
 
 // On a frame's 3M coordinates `p`.
@@ -1056,13 +1065,15 @@ class SessionImpl final : public Session {
     LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
     LocalNormalVector h = LocalNormalVector::Zero(params);
     double wsum = 0, yy = 0;
+    LocalDesignMatrix a_sum;
+    Vector3d y_sum;
     std::vector<std::pair<int, double>>& rows = fit_rows_;  // (scan column, weight)
     rows.clear();
     for (const Candidate& c : candidates) rows.push_back({ScanColumn(c.index), c.weight});
     switch (params) {
 #define MEND_LOCAL_NORMAL_CASE(P) \
   case P:                        \
-    AccumulateLocalNormal<P>(lm, m, scan_pos_, rows, &g, &h, &yy, &wsum); \
+    AccumulateLocalNormal<P>(lm, m, scan_pos_, rows, &g, &h, &yy, &wsum, &a_sum, &y_sum); \
     break;
       MEND_LOCAL_NORMAL_CASE(3)
       MEND_LOCAL_NORMAL_CASE(4)
@@ -1079,11 +1090,36 @@ class SessionImpl final : public Session {
         return lm;
     }
     if (!(wsum > 0)) return lm;
-    const double ridge = opt_.ridge * g.trace() / params;
+    const double ridge = opt_.ridge * g.trace() / params + wsum * opt_.ridge_noise_mm * opt_.ridge_noise_mm;
     LocalNormalMatrix gr = g;
     gr.diagonal().array() += ridge;
     const auto ldlt = gr.ldlt();
-    lm.coef = ldlt.solve(h);
+    // The ridge pulls the coefficients towards the rigid model, not towards
+    // zero: m fixed in the frame of its first three neighbours (n1, n2 - n1,
+    // the normal nu) as they sit on average over the training frames, the
+    // other neighbours' coefficients 0 (the isometry of survey Sec. 4.1,
+    // Eq. 11, on the most rigidly linked triangle). Its strength is that of
+    // measurement noise (SessionOptions::ridge_noise_mm), so it decides only
+    // the directions in which the training frames vary by noise alone. Where
+    // the body moved, they are fitted as before. Where it did not (a stream's
+    // first seconds standing still), the plain least-squares solution there
+    // is fitted to noise: it spreads m over every neighbour, limbs across
+    // joints included, and extrapolates by centimetres once the body moves.
+    LocalNormalVector prior = LocalNormalVector::Zero(params);
+    {
+      Eigen::Matrix3d a3;
+      a3 << a_sum.col(0), a_sum.col(1), a_sum.col(params - 1);
+      const Eigen::FullPivLU<Eigen::Matrix3d> lu(a3);
+      if (lu.isInvertible()) {
+        const Vector3d x = lu.solve(y_sum);  // the sums' common factor sum w cancels
+        if (x.allFinite()) {
+          prior(0) = x(0);
+          prior(1) = x(1);
+          prior(params - 1) = x(2);
+        }
+      }
+    }
+    lm.coef = ldlt.solve(h + ridge * prior);
     if (!lm.coef.allFinite()) return lm;
     lm.leverage_form = ldlt.solve(LocalNormalMatrix::Identity(params, params)) * (wsum / params);
     // Weighted residual sum of squares from the normal equations:
@@ -1655,6 +1691,7 @@ Status SessionOptions::Validate() const {
     return bad("proximity_weight", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");
+  if (!(ridge_noise_mm >= 0) || !std::isfinite(ridge_noise_mm)) return bad("ridge_noise_mm", "must be >= 0");
   if (max_fits_per_frame < 1) return bad("max_fits_per_frame", "must be >= 1");
   if (max_quick_fits_per_frame < 0) return bad("max_quick_fits_per_frame", "must be >= 0");
   if (quick_fit_frames < 4) return bad("quick_fit_frames", "must be >= 4");

@@ -11,8 +11,12 @@
 //      combination of them plus a normal term,
 //          m = n_1 + sum_k a_k (n_k - n_1) + b * nu,  nu = (n_2-n_1) x (n_3-n_1) / |n_2-n_1|,
 //      fitted by weighted ridge least squares on window frames where all are
-//      seen (temporal weights centred on t). The model is invariant to any
-//      rigid motion of the body, so it needs no global alignment, and is exact
+//      seen (temporal weights centred on t), with a ridge of the size of
+//      measurement noise pulling towards the rigid model on the first three
+//      neighbours (so a window that saw the body only standing still yields
+//      that rigid model, not one fitted to noise).
+//      The model is invariant to any rigid motion of the body, so it needs no
+//      global alignment, and is exact
 //      for markers on one rigid segment (the bone-length prior of survey
 //      Sec. 4.1 holds by construction); it is the distance-weighted locality
 //      the PCA filler of Gloersen & Federolf relies on, pushed to its limit.
@@ -102,7 +106,14 @@ struct SessionOptions {
   // Refit the local model every this many frames while a gap lasts (the pose
   // moves on); 0 = only when the neighbours change.
   int refit_interval_frames = 10;
-  double ridge = 1e-6;            // relative ridge on the local normal equations
+  // Ridge on the local normal equations, towards the rigid model on the first
+  // three neighbours (see session.cc, FitLocal): ridge times the normal
+  // matrix's mean diagonal (for conditioning), plus the training weights' sum
+  // times ridge_noise_mm^2, the variance a training frame's design shows from
+  // measurement noise alone (0.5 mm: an optical marker's jitter). Directions
+  // the frames vary in by no more than that keep the rigid model; 0 = off.
+  double ridge = 1e-6;
+  double ridge_noise_mm = 0.5;
   // Compute budget of one emitted frame. A local fit (a weighted scan of the
   // window, the costly step of a fill) runs in full while fewer than
   // max_fits_per_frame fits ran this frame; after that, up to

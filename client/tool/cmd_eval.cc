@@ -239,6 +239,7 @@ int RunEval(const Args& args) {
     else if (key == "proximity_weight") options->proximity_weight = v;
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;
     else if (key == "ridge") options->ridge = v;
+    else if (key == "ridge_noise_mm") options->ridge_noise_mm = v;
     else if (key == "offset_decay_frames") options->offset_decay_frames = v;
     else if (key == "bridge_hermite_frames") options->bridge_hermite_frames = v;
     else if (key == "max_fits_per_frame") options->max_fits_per_frame = static_cast<int>(v);

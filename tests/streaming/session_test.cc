@@ -447,9 +447,9 @@ TEST(Session, GapsSeenInTheLookaheadAreFittedOnTheFramesBefore) {
 }
 
 // A body that first turns and travels as a whole (every pairwise distance
-// constant up to 0.3 mm of measurement noise) for `still` frames, then moves
-// its 6 segments (4 markers each) as well.
-Motion StillThenMoving(int frames, int still) {
+// constant up to `noise_mm` of measurement noise) for `still` frames, then
+// moves its 6 segments (4 markers each) as well.
+Motion StillThenMoving(int frames, int still, double noise_mm = 0.3) {
   const int segments = 6;
   const double rate = 120.0;
   std::mt19937_64 rng(21);
@@ -474,7 +474,7 @@ Motion StillThenMoving(int frames, int still) {
       const Eigen::Matrix3d seg = Eigen::AngleAxisd(0.9 * std::sin(2.0 * moving), axis[s]).toRotationMatrix();
       for (int k = 0; k < 4; ++k) {
         const int m = 4 * s + k;
-        const Eigen::Vector3d noise(0.3 * n(rng), 0.3 * n(rng), 0.3 * n(rng));
+        const Eigen::Vector3d noise = noise_mm * Eigen::Vector3d(n(rng), n(rng), n(rng));
         truth.position_mm.block<1, 3>(f, 3 * m) = (body * (centre[s] + seg * local[m]) + travel + noise).transpose();
         truth.observed(f, m) = true;
       }
@@ -505,6 +505,39 @@ TEST(Session, NeighboursSeenOnlyStandingStillAreTheNearestOnes) {
   const double std_only = fill(0.0);
   EXPECT_LT(nearest, 5.0) << "the model of its own segment's markers misses by noise only";
   EXPECT_GT(std_only, 4.0 * nearest) << "by distance std alone the neighbours are whichever noise ranks first";
+}
+
+// The same marker with the default 6 neighbours: its 3 segment mates rank
+// first, 3 markers of other segments after them. Frames where the body only
+// turned as one say nothing of how m follows the other 3 once their segments
+// move (their design varies by the 0.1 mm of noise alone); the fit's ridge
+// keeps m rigid with its first three neighbours in those directions. Least
+// squares with a ridge towards 0 (the engine before) spreads m over all 6 and
+// misses by 30 mm once the segments move; with the conditioning ridge alone
+// towards the rigid model (ridge_noise_mm 0) by 16, with the noise-sized
+// ridge by 7.
+TEST(Session, ModelFittedStandingStillIsRigidWithItsFirstNeighbours) {
+  const int still = 360, gap_end = 480;
+  const Motion truth = StillThenMoving(600, still, 0.1);
+  Motion input = truth;
+  for (int f = still; f < gap_end; ++f) input.observed(f, 1) = false;
+  for (int lookahead : {0, 30}) {
+    auto fill = [&](double ridge_noise_mm) {
+      SessionOptions o = Options(lookahead);
+      o.window_frames = 480;
+      o.ridge_noise_mm = ridge_noise_mm;
+      auto filled = FillByStreaming(input, o);
+      if (!filled.ok()) {
+        ADD_FAILURE() << filled.status().ToString();
+        return std::numeric_limits<double>::infinity();
+      }
+      EXPECT_GT(filled->counters.local_fits, 0);
+      return MaxError(truth, filled->motion, 1, still, gap_end);
+    };
+    const double rigid = fill(SessionOptions().ridge_noise_mm);
+    EXPECT_LT(rigid, 10.0) << "lookahead " << lookahead;
+    EXPECT_LT(rigid, 0.5 * fill(0.0)) << "lookahead " << lookahead;
+  }
 }
 
 // The same marker, with its 6 neighbours ranked by std alone: most are on
@@ -571,6 +604,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.proximity_weight = -0.1;
   EXPECT_NE(o.Validate().message().find("proximity_weight"), std::string::npos);
+  o = SessionOptions();
+  o.ridge_noise_mm = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(o.Validate().message().find("ridge_noise_mm"), std::string::npos);
 }
 
 TEST(SessionTiming, TimeConstantsBecomeFramesAtTheStreamRate) {
