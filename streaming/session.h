@@ -14,10 +14,9 @@
 //      seen (temporal weights centred on t), with a ridge of the size of
 //      measurement noise pulling towards the rigid model on the first three
 //      neighbours (so a window that saw the body only standing still yields
-//      that rigid model, not one fitted to noise).
-//      The model is invariant to any rigid motion of the body, so it needs no
-//      global alignment, and is exact
-//      for markers on one rigid segment (the bone-length prior of survey
+//      that rigid model, not one fitted to noise). The model is invariant to
+//      any rigid motion of the body, so it needs no global alignment, and is
+//      exact for markers on one rigid segment (the bone-length prior of survey
 //      Sec. 4.1 holds by construction); it is the distance-weighted locality
 //      the PCA filler of Gloersen & Federolf relies on, pushed to its limit.
 //   2. Global low-rank model (fallback when fewer than 2 linked neighbours are
@@ -111,7 +110,8 @@ struct SessionOptions {
   // matrix's mean diagonal (for conditioning), plus the training weights' sum
   // times ridge_noise_mm^2, the variance a training frame's design shows from
   // measurement noise alone (0.5 mm: an optical marker's jitter). Directions
-  // the frames vary in by no more than that keep the rigid model; 0 = off.
+  // the frames vary in by no more than that keep the rigid model.
+  // ridge_noise_mm = 0 leaves the conditioning term only.
   double ridge = 1e-6;
   double ridge_noise_mm = 0.5;
   // Compute budget of one emitted frame. A local fit (a weighted scan of the
