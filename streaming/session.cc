@@ -1530,12 +1530,20 @@ class SessionImpl final : public Session {
       ++counters_.marker_predicted;
     }
     // A fill farther from the marker's last known position than a body part
-    // can travel (5 m/s plus 0.5 m) is a model failure: carry it instead.
+    // can travel (5 m/s plus 0.5 m), or a step from the value published at
+    // t - 1 no marker on a body makes in one frame (20 m/s plus 50 mm: a model
+    // switched to mid-gap that fails, e.g. the global one aligned on a few
+    // markers of the upper body when a whole leg is gone), is a model failure:
+    // carry it instead. The next frames go on from the carried value (their
+    // model's offset is taken at the value published).
     {
       Vector3d last;
       const double rate_hz = info_.rate_hz > 0 ? info_.rate_hz : 120.0;
       const double reach_mm = 500.0 + 5000.0 * double(t - tr.last_seen) / rate_hz;
-      if (KnownAt(m, t - 1, &last) && (!value.allFinite() || (value - last).norm() > reach_mm)) {
+      const double step_mm = 50.0 + 20000.0 / rate_hz;
+      const bool jump = InRing(t - 1) && At(t - 1).emitted && value.allFinite() &&
+                        (value - Point(At(t - 1).out, m)).norm() > step_mm;
+      if (jump || (KnownAt(m, t - 1, &last) && (!value.allFinite() || (value - last).norm() > reach_mm))) {
         value = HoldPredict(m, t);
         model_err = -1;
         ++counters_.rejected_fills;

@@ -1,6 +1,8 @@
-// The streaming session's fit budget on a real recording: the bundled 85_02
-// with a burst cut in (40% of the markers vanish together, 3 times), replayed
-// frame by frame as mendd runs it, window solves adopted on schedule.
+// The streaming session on a real recording: the bundled 85_02 with a burst
+// cut in (40% of the markers vanish together, 3 times), replayed frame by
+// frame as mendd runs it, window solves adopted on schedule: its fit budget,
+// and its fills' steps from frame to frame.
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -10,6 +12,7 @@
 #include "client/motion_io.h"
 #include "streaming/occlusion.h"
 #include "streaming/session.h"
+#include "streaming/session_timing.h"
 
 namespace mend::client {
 namespace {
@@ -75,6 +78,64 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
   EXPECT_GT(frames_checked, 700);
   EXPECT_EQ(over_budget, 0);
   EXPECT_EQ((*session)->counters().quick_fits, 0u);
+}
+
+// No fill steps farther from the value published the frame before than a
+// marker on a body moves in a frame (20 m/s, plus 50 mm), over 8 seeds of the
+// burst at mend eval's timing. Where two bursts overlap, 29 of the 41 markers
+// are gone for a few frames, a whole leg with them, and a marker's model may
+// fall back to the global one aligned on a dozen markers of the upper body:
+// the engine before stepped by 271 mm in one frame on seed 7 and, with local
+// fits sampled as now, by 1.45 m on seed 2 (the global model's value under
+// the floor), the offset carried from it keeping the shin 2.7 m off for half
+// a second. Such a fill is now carried with the neighbours instead.
+TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
+  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  Motion truth = std::move(*read);
+  DropUnlabelledChannels(&truth);
+  const double step_mm = 50.0 + 20000.0 / truth.rate_hz;
+  uint64_t rejected = 0;
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    Motion cut = truth;
+    auto mask = streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kBurst, seed);
+    ASSERT_TRUE(mask.ok()) << mask.status().ToString();
+    cut.observed = *mask;
+    streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
+    timing.lookahead_ms = 250;
+    auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
+    ASSERT_TRUE(options.ok()) << options.status().ToString();
+    auto session = Session::Create(StreamInfo{"burst", "", cut.labels, cut.rate_hz, cut.skeleton}, *options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    std::vector<RepairedFrame> out, all;
+    for (int f = 0; f < cut.frame_count(); ++f) {
+      out.clear();
+      ASSERT_TRUE((*session)->Push(cut.FrameAt(f), &out).ok());
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+      for (RepairedFrame& e : out) all.push_back(std::move(e));
+    }
+    out.clear();
+    (*session)->Flush(&out);
+    for (RepairedFrame& e : out) all.push_back(std::move(e));
+    ASSERT_EQ(static_cast<int>(all.size()), cut.frame_count());
+    double worst_step = 0, worst_error = 0;
+    for (int t = 1; t < cut.frame_count(); ++t)
+      for (int m = 0; m < cut.marker_count(); ++m) {
+        if (cut.observed(t, m)) continue;
+        worst_step = std::max(worst_step, (all[t].position_mm.segment<3>(3 * m) -
+                                           all[t - 1].position_mm.segment<3>(3 * m)).norm());
+        if (truth.observed(t, m))
+          worst_error = std::max(worst_error, (all[t].position_mm.segment<3>(3 * m) -
+                                               truth.position_mm.row(t).segment<3>(3 * m).transpose()).norm());
+      }
+    EXPECT_LE(worst_step, step_mm) << "seed " << seed;
+    EXPECT_LT(worst_error, 1500.0) << "seed " << seed;
+    rejected += (*session)->counters().rejected_fills;
+  }
+  EXPECT_GT(rejected, 0u);
 }
 
 }  // namespace
