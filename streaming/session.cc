@@ -1419,6 +1419,11 @@ class SessionImpl final : public Session {
         // better-ranked marker is back): every marker of a burst would
         // otherwise refit on the frame a solve is adopted.
         // (Neighbours equal to nb are usable, so current_usable covers both.)
+        // Nor is a model refitted mid-gap while it applies and the lookahead
+        // sees the marker back within the refit interval: the bridge to the
+        // return does most of the work there, and flickering neighbours would
+        // otherwise refit it every few frames.
+        const bool near_return = back >= 0 && back - t <= opt_.refit_interval_frames;
         const bool can_wait = current_usable && !gap_start && !same;
         // A quick model is refitted in full as soon as the frame has refit
         // budget left (max_refits_per_frame <= max_fits_per_frame).
@@ -1426,6 +1431,8 @@ class SessionImpl final : public Session {
         const bool full_budget = *fits < opt_.max_fits_per_frame;
         const bool quick_budget = *fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
         if (same && !refit_quick) {
+          choice = Predictor::kLocal;
+        } else if (near_return && current_usable && !gap_start && !refit_quick) {
           choice = Predictor::kLocal;
         } else if (can_wait && *fits >= opt_.max_refits_per_frame) {
           choice = Predictor::kLocal;

@@ -378,6 +378,30 @@ TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
         << "segment " << s;
 }
 
+// A model that still applies is not refitted mid-gap when the lookahead sees
+// the marker back within the refit interval, though a better-ranked neighbour
+// is back (in flicker, the neighbours' own gaps would otherwise refit it every
+// few frames). Marker 1 is gone for 6 frames; its segment mate 0 for the
+// first 2 of them. With refit_interval_frames = 0 (refit whenever the
+// neighbours change) the frame 0 returns on refits marker 1's model.
+TEST(Session, ModelIsNotRefittedMidGapWhenTheReturnIsNear) {
+  Motion truth = RigidBodies(600, 6, 120.0, 9);
+  Motion input = truth;
+  for (int f = 300; f < 306; ++f) input.observed(f, 1) = false;
+  for (int f = 300; f < 302; ++f) input.observed(f, 0) = false;
+  SessionOptions o = Options(30);
+  auto kept = FillByStreaming(input, o);
+  ASSERT_TRUE(kept.ok()) << kept.status().ToString();
+  o.refit_interval_frames = 0;
+  auto refitted = FillByStreaming(input, o);
+  ASSERT_TRUE(refitted.ok()) << refitted.status().ToString();
+  EXPECT_EQ(kept->counters.local_fits, 2u) << "one fit per gap start";
+  EXPECT_EQ(refitted->counters.local_fits, 3u) << "and one more where marker 0 is back";
+  // Both models are of rigid segment mates: either fills exactly.
+  EXPECT_LT(MaxError(truth, kept->motion, 1, 300, 306), 0.5);
+  EXPECT_LT(MaxError(truth, refitted->motion, 1, 300, 306), 0.5);
+}
+
 // With a lookahead, the fits of markers that vanish together are made on the
 // frames before, while the gap is only in the lookahead (fit_ahead_below): the
 // gap's first frame fits nothing and flags no missed deadline, and every fill
