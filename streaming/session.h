@@ -103,7 +103,10 @@ struct SessionOptions {
   // exp(-d^2 / (2 b q)), q the lower quartile of d^2 over the window; 0 = off.
   double pose_bandwidth = 1.0;
   // Refit the local model every this many frames while a gap lasts (the pose
-  // moves on); 0 = only when the neighbours change.
+  // moves on); 0 = only when the neighbours change. A model that still
+  // applies is not refitted at all (periodically, or for a better-ranked
+  // neighbour back) once the lookahead sees the marker back within this many
+  // frames.
   int refit_interval_frames = 10;
   // Ridge on the local normal equations, towards the rigid model on the first
   // three neighbours (see session.cc, FitLocal): ridge times the normal
@@ -180,7 +183,7 @@ struct SessionCounters {
   uint64_t local_fills = 0;       // marker-frames from the local model
   uint64_t global_fills = 0;      // ... from the global low-rank model
   uint64_t hold_fills = 0;        // ... carried with the rigid motion (no model fit)
-  uint64_t rejected_fills = 0;    // model fills beyond physical reach, replaced by a carry
+  uint64_t rejected_fills = 0;    // model fills beyond reach, or a step no body makes in a frame: carried
   uint64_t local_fits = 0;        // local models fitted (the costly step of a fill)
   uint64_t quick_fits = 0;        // ... of them quick fits, for want of budget (max_fits_per_frame)
   uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)

@@ -85,10 +85,11 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
 // burst at mend eval's timing. Where two bursts overlap, 29 of the 41 markers
 // are gone for a few frames, a whole leg with them, and a marker's model may
 // fall back to the global one aligned on a dozen markers of the upper body:
-// the engine before stepped by 271 mm in one frame on seed 7 and, with local
-// fits sampled as now, by 1.45 m on seed 2 (the global model's value under
-// the floor), the offset carried from it keeping the shin 2.7 m off for half
-// a second. Such a fill is now carried with the neighbours instead.
+// the engine before stepped by 271 mm in one frame on seed 7 and, with a
+// change to the local fits tried and not kept (every other frame read), by
+// 1.45 m on seed 2 (the global model's value under the floor), the offset
+// carried from it keeping the shin 2.7 m off for half a second. Such a fill is
+// now carried with the neighbours instead.
 TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
   auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
   ASSERT_TRUE(read.ok()) << read.status().ToString();
