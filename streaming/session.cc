@@ -603,7 +603,10 @@ class SessionImpl final : public Session {
       }
     }
     AppendToChunk(slot.in);
-    TrackGlobal(slot);
+    // Only the global method predicts from the tracked basis; the others leave
+    // it as the last window solve left it (the solve's warm start) and spend
+    // nothing on it per frame.
+    if (opt_.method == SessionMethod::kGlobal) TrackGlobal(slot);
     if (!ring_.empty()) {
       const size_t first = gap_starts_.size();
       for (int m = 0; m < markers_; ++m)
@@ -1469,7 +1472,12 @@ class SessionImpl final : public Session {
       tr.local = std::move(candidate);
       tr.fitted_at = t;
     }
-    if (choice == Predictor::kNone && !deferred && opt_.method != SessionMethod::kHold) {
+    // The global model fills only as the method asked for (kGlobal). It is
+    // not the local method's fallback: where no local model can be fitted, a
+    // marker carried with its nearest neighbours misses less (measured: the
+    // README, Accuracy; the global model aligned on what is left of the body
+    // is the worst of the three where most of it is gone).
+    if (choice == Predictor::kNone && !deferred && opt_.method == SessionMethod::kGlobal) {
       Vector3d probe;
       if (GlobalPredict(*slot, m, &probe)) choice = Predictor::kGlobal;
     }

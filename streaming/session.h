@@ -19,8 +19,10 @@
 //      exact for markers on one rigid segment (the bone-length prior of survey
 //      Sec. 4.1 holds by construction); it is the distance-weighted locality
 //      the PCA filler of Gloersen & Federolf relies on, pushed to its limit.
-//   2. Global low-rank model (fallback when fewer than 2 linked neighbours are
-//      visible). Every frame is rigidly aligned to a running reference shape
+//   2. Global low-rank model (the `global` method, kept to measure the local
+//      one against; it is not the local method's fallback: where no local
+//      model can be fitted, the marker is carried with the rigid motion of
+//      its nearest markers, which misses less). Every frame is rigidly aligned to a running reference shape
 //      (weighted Kabsch over visible markers), and the aligned frame is
 //      modelled as mean + U w with U a 3M x r orthonormal basis (survey Eq. 4,
 //      frame representation Eq. 2). U is tracked per frame on the observed
@@ -69,7 +71,7 @@
 namespace mend::streaming {
 
 enum class SessionMethod {
-  kLocal,   // local model, global as fallback (default)
+  kLocal,   // local model; where none can be fitted, carried with the nearest markers (default)
   kGlobal,  // global low-rank model only (for comparison)
   kHold,    // last value carried with the rigid motion of the visible markers (baseline)
 };

@@ -1,7 +1,8 @@
 // The streaming session on a real recording: the bundled 85_02 with a burst
 // cut in (40% of the markers vanish together, 3 times), replayed frame by
 // frame as mendd runs it, window solves adopted on schedule: its fit budget,
-// and its fills' steps from frame to frame.
+// and its fills' steps from frame to frame; and with the `long` cut, what the
+// local method does where no local model can be fitted.
 #include <algorithm>
 #include <cstdio>
 #include <string>
@@ -80,63 +81,116 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
   EXPECT_EQ((*session)->counters().quick_fits, 0u);
 }
 
-// No fill steps farther from the value published the frame before than a
-// marker on a body moves in a frame (20 m/s, plus 50 mm), over 8 seeds of the
-// burst at mend eval's timing. Where two bursts overlap, 29 of the 41 markers
-// are gone for a few frames, a whole leg with them, and a marker's model may
-// fall back to the global one aligned on a dozen markers of the upper body:
-// the engine before stepped by 271 mm in one frame on seed 7 and, with a
-// change to the local fits tried and not kept (every other frame read), by
-// 1.45 m on seed 2 (the global model's value under the floor), the offset
-// carried from it keeping the shin 2.7 m off for half a second. Such a fill is
-// now carried with the neighbours instead.
+// No fill of the local method (the default) steps farther from the value
+// published the frame before than a marker on a body moves in a frame (20 m/s,
+// plus 50 mm), over 8 seeds of the burst at mend eval's timing; with the
+// global method the guard against such steps fires. Where two bursts overlap, 29 of the 41 markers are gone for
+// a few frames, a whole leg with them, and the global model is aligned on a
+// dozen markers of the upper body. When it was the local method's fallback,
+// the engine stepped by 271 mm in one frame on seed 7 and, with a change to
+// the local fits tried and not kept (every other frame read), by 1.45 m on
+// seed 2 (the global model's value under the floor), the offset carried from
+// it keeping the shin 2.7 m off for half a second. The local method no longer
+// falls back to it. The global method's fills that step so far are carried
+// with the neighbours instead (rejected_fills), yet it still steps by up to
+// 465 mm on these cuts (seed 4): not asserted here, not yet understood.
 TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
   auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
   ASSERT_TRUE(read.ok()) << read.status().ToString();
   Motion truth = std::move(*read);
   DropUnlabelledChannels(&truth);
   const double step_mm = 50.0 + 20000.0 / truth.rate_hz;
-  uint64_t rejected = 0;
-  for (uint64_t seed = 1; seed <= 8; ++seed) {
-    Motion cut = truth;
-    auto mask = streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kBurst, seed);
-    ASSERT_TRUE(mask.ok()) << mask.status().ToString();
-    cut.observed = *mask;
-    streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
-    timing.lookahead_ms = 250;
-    auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
-    ASSERT_TRUE(options.ok()) << options.status().ToString();
-    auto session = Session::Create(StreamInfo{"burst", "", cut.labels, cut.rate_hz, cut.skeleton}, *options);
-    ASSERT_TRUE(session.ok()) << session.status().ToString();
-    std::vector<RepairedFrame> out, all;
-    for (int f = 0; f < cut.frame_count(); ++f) {
+  for (const auto method : {streaming::SessionMethod::kLocal, streaming::SessionMethod::kGlobal}) {
+    uint64_t rejected = 0;
+    for (uint64_t seed = 1; seed <= 8; ++seed) {
+      Motion cut = truth;
+      auto mask =
+          streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kBurst, seed);
+      ASSERT_TRUE(mask.ok()) << mask.status().ToString();
+      cut.observed = *mask;
+      streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
+      timing.lookahead_ms = 250;
+      auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
+      ASSERT_TRUE(options.ok()) << options.status().ToString();
+      options->method = method;
+      auto session = Session::Create(StreamInfo{"burst", "", cut.labels, cut.rate_hz, cut.skeleton}, *options);
+      ASSERT_TRUE(session.ok()) << session.status().ToString();
+      std::vector<RepairedFrame> out, all;
+      for (int f = 0; f < cut.frame_count(); ++f) {
+        out.clear();
+        ASSERT_TRUE((*session)->Push(cut.FrameAt(f), &out).ok());
+        if (auto job = (*session)->TakeWindowSolve()) {
+          job->Run();
+          (*session)->AdoptWindowSolve(std::move(job));
+        }
+        for (RepairedFrame& e : out) all.push_back(std::move(e));
+      }
       out.clear();
-      ASSERT_TRUE((*session)->Push(cut.FrameAt(f), &out).ok());
-      if (auto job = (*session)->TakeWindowSolve()) {
-        job->Run();
-        (*session)->AdoptWindowSolve(std::move(job));
-      }
+      (*session)->Flush(&out);
       for (RepairedFrame& e : out) all.push_back(std::move(e));
-    }
-    out.clear();
-    (*session)->Flush(&out);
-    for (RepairedFrame& e : out) all.push_back(std::move(e));
-    ASSERT_EQ(static_cast<int>(all.size()), cut.frame_count());
-    double worst_step = 0, worst_error = 0;
-    for (int t = 1; t < cut.frame_count(); ++t)
-      for (int m = 0; m < cut.marker_count(); ++m) {
-        if (cut.observed(t, m)) continue;
-        worst_step = std::max(worst_step, (all[t].position_mm.segment<3>(3 * m) -
-                                           all[t - 1].position_mm.segment<3>(3 * m)).norm());
-        if (truth.observed(t, m))
-          worst_error = std::max(worst_error, (all[t].position_mm.segment<3>(3 * m) -
-                                               truth.position_mm.row(t).segment<3>(3 * m).transpose()).norm());
+      ASSERT_EQ(static_cast<int>(all.size()), cut.frame_count());
+      double worst_step = 0, worst_error = 0;
+      for (int t = 1; t < cut.frame_count(); ++t)
+        for (int m = 0; m < cut.marker_count(); ++m) {
+          if (cut.observed(t, m)) continue;
+          worst_step = std::max(worst_step, (all[t].position_mm.segment<3>(3 * m) -
+                                             all[t - 1].position_mm.segment<3>(3 * m)).norm());
+          if (truth.observed(t, m))
+            worst_error = std::max(worst_error, (all[t].position_mm.segment<3>(3 * m) -
+                                                 truth.position_mm.row(t).segment<3>(3 * m).transpose()).norm());
+        }
+      if (method == streaming::SessionMethod::kLocal) {
+        EXPECT_LE(worst_step, step_mm) << "seed " << seed;
+        EXPECT_LT(worst_error, 1500.0) << "seed " << seed;
       }
-    EXPECT_LE(worst_step, step_mm) << "seed " << seed;
-    EXPECT_LT(worst_error, 1500.0) << "seed " << seed;
-    rejected += (*session)->counters().rejected_fills;
+      rejected += (*session)->counters().rejected_fills;
+    }
+    if (method == streaming::SessionMethod::kGlobal) {
+      EXPECT_GT(rejected, 0u);
+    }
   }
-  EXPECT_GT(rejected, 0u);
+}
+
+// Where no local model can be fitted for a missing marker (in 85_02 `long`,
+// about a fifth of the cut marker-frames: its ranked neighbours were seen with
+// it on too few frames of the window, or too few are left), the local method
+// carries it with its nearest markers. It does not fall back to the global
+// low-rank model: aligned on what is visible of a turning body, that model
+// missed this cut (seed 2) by 44 mm on average and by up to 560 mm, against
+// 21 and 106 mm carried.
+TEST(SessionOnRecording, WithoutALocalModelAMarkerIsCarriedNotTakenFromTheGlobalModel) {
+  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  Motion truth = std::move(*read);
+  DropUnlabelledChannels(&truth);
+  Motion cut = truth;
+  auto mask = streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kLong, 2);
+  ASSERT_TRUE(mask.ok()) << mask.status().ToString();
+  cut.observed = *mask;
+  streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
+  timing.lookahead_ms = 250;
+  auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
+  ASSERT_TRUE(options.ok()) << options.status().ToString();
+  ASSERT_EQ(options->method, streaming::SessionMethod::kLocal);
+  auto filled = streaming::FillByStreaming(cut, *options);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->counters.global_fills, 0u);
+  EXPECT_GT(filled->counters.hold_fills, 0u);
+  EXPECT_GT(filled->counters.local_fills, filled->counters.hold_fills);
+  double sum = 0, worst = 0;
+  int n = 0;
+  for (int t = 0; t < cut.frame_count(); ++t)
+    for (int m = 0; m < cut.marker_count(); ++m) {
+      if (cut.observed(t, m) || !truth.observed(t, m)) continue;
+      const double e = (filled->motion.position_mm.row(t).segment<3>(3 * m) -
+                        truth.position_mm.row(t).segment<3>(3 * m)).norm();
+      sum += e;
+      worst = std::max(worst, e);
+      ++n;
+    }
+  ASSERT_GT(n, 0);
+  EXPECT_LT(sum / n, 30.0);
+  EXPECT_LT(worst, 250.0);
 }
 
 }  // namespace
