@@ -25,19 +25,41 @@ using streaming::SessionCounters;
 using streaming::SessionOptions;
 using streaming::StreamInfo;
 
+// The bundled 85_02 as mend eval reads it (unlabelled channels dropped).
+void ReadBundled(Motion* out) {
+  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  *out = std::move(*read);
+  DropUnlabelledChannels(out);
+}
+
+// `truth` with a protocol's occlusions (seeded) cut in.
+void CutInto(const Motion& truth, streaming::OcclusionProtocol protocol, uint64_t seed, Motion* cut) {
+  *cut = truth;
+  auto mask = streaming::CutOcclusions(truth.observed, truth.rate_hz, protocol, seed);
+  ASSERT_TRUE(mask.ok()) << mask.status().ToString();
+  cut->observed = *mask;
+}
+
+// The options mend eval and mendd derive from their timing: 10 s window,
+// lookahead 250 ms.
+void EvalOptions(double rate_hz, SessionOptions* out) {
+  streaming::SessionTiming timing;
+  timing.lookahead_ms = 250;
+  auto options = streaming::SessionOptionsFromTiming(rate_hz, timing);
+  ASSERT_TRUE(options.ok()) << options.status().ToString();
+  *out = *options;
+}
+
 // A frame where no gap starts refits at most max_refits_per_frame local
 // models (fits ahead for later gaps aside). In particular the markers of a
 // burst, whose neighbours a solve adopted mid-gap ranks differently, keep
 // their models until a frame has refit budget for them, instead of all
 // refitting (and going to quick fits) on the frame the solve is adopted.
 TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
-  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
-  ASSERT_TRUE(read.ok()) << read.status().ToString();
-  Motion cut = std::move(*read);
-  DropUnlabelledChannels(&cut);
-  auto mask = streaming::CutOcclusions(cut.observed, cut.rate_hz, streaming::OcclusionProtocol::kBurst, 1);
-  ASSERT_TRUE(mask.ok()) << mask.status().ToString();
-  cut.observed = *mask;
+  Motion truth, cut;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kBurst, 1, &cut));
   SessionOptions o;
   o.window_frames = 240;
   o.lookahead_frames = 30;
@@ -95,25 +117,18 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
 // with the neighbours instead (rejected_fills), yet it still steps by up to
 // 465 mm on these cuts (seed 4): not asserted here, not yet understood.
 TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
-  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
-  ASSERT_TRUE(read.ok()) << read.status().ToString();
-  Motion truth = std::move(*read);
-  DropUnlabelledChannels(&truth);
+  Motion truth;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
   const double step_mm = 50.0 + 20000.0 / truth.rate_hz;
   for (const auto method : {streaming::SessionMethod::kLocal, streaming::SessionMethod::kGlobal}) {
     uint64_t rejected = 0;
     for (uint64_t seed = 1; seed <= 8; ++seed) {
-      Motion cut = truth;
-      auto mask =
-          streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kBurst, seed);
-      ASSERT_TRUE(mask.ok()) << mask.status().ToString();
-      cut.observed = *mask;
-      streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
-      timing.lookahead_ms = 250;
-      auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
-      ASSERT_TRUE(options.ok()) << options.status().ToString();
-      options->method = method;
-      auto session = Session::Create(StreamInfo{"burst", "", cut.labels, cut.rate_hz, cut.skeleton}, *options);
+      Motion cut;
+      ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kBurst, seed, &cut));
+      SessionOptions options;
+      ASSERT_NO_FATAL_FAILURE(EvalOptions(cut.rate_hz, &options));
+      options.method = method;
+      auto session = Session::Create(StreamInfo{"burst", "", cut.labels, cut.rate_hz, cut.skeleton}, options);
       ASSERT_TRUE(session.ok()) << session.status().ToString();
       std::vector<RepairedFrame> out, all;
       for (int f = 0; f < cut.frame_count(); ++f) {
@@ -159,20 +174,13 @@ TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
 // missed this cut (seed 2) by 44 mm on average and by up to 560 mm, against
 // 21 and 106 mm carried.
 TEST(SessionOnRecording, WithoutALocalModelAMarkerIsCarriedNotTakenFromTheGlobalModel) {
-  auto read = ReadMotion(MEND_SOURCE_DIR "/data/85_02.c3d");
-  ASSERT_TRUE(read.ok()) << read.status().ToString();
-  Motion truth = std::move(*read);
-  DropUnlabelledChannels(&truth);
-  Motion cut = truth;
-  auto mask = streaming::CutOcclusions(truth.observed, truth.rate_hz, streaming::OcclusionProtocol::kLong, 2);
-  ASSERT_TRUE(mask.ok()) << mask.status().ToString();
-  cut.observed = *mask;
-  streaming::SessionTiming timing;  // mend eval's and mendd's: 10 s window
-  timing.lookahead_ms = 250;
-  auto options = streaming::SessionOptionsFromTiming(cut.rate_hz, timing);
-  ASSERT_TRUE(options.ok()) << options.status().ToString();
-  ASSERT_EQ(options->method, streaming::SessionMethod::kLocal);
-  auto filled = streaming::FillByStreaming(cut, *options);
+  Motion truth, cut;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kLong, 2, &cut));
+  SessionOptions options;
+  ASSERT_NO_FATAL_FAILURE(EvalOptions(cut.rate_hz, &options));
+  ASSERT_EQ(options.method, streaming::SessionMethod::kLocal);
+  auto filled = streaming::FillByStreaming(cut, options);
   ASSERT_TRUE(filled.ok()) << filled.status().ToString();
   EXPECT_EQ(filled->counters.global_fills, 0u);
   EXPECT_GT(filled->counters.hold_fills, 0u);
