@@ -1472,11 +1472,11 @@ class SessionImpl final : public Session {
       tr.local = std::move(candidate);
       tr.fitted_at = t;
     }
-    // The global model fills only as the method asked for (kGlobal). It is
-    // not the local method's fallback: where no local model can be fitted, a
-    // marker carried with its nearest neighbours misses less (measured: the
-    // README, Accuracy; the global model aligned on what is left of the body
-    // is the worst of the three where most of it is gone).
+    // The global model fills only when it is the method (kGlobal). It is not
+    // the local method's fallback: where no local model can be fitted, a
+    // marker carried with its nearest markers misses less (measured: the
+    // README, Accuracy; aligned on what is left of a turning body, the global
+    // model missed 85_02 `long` by up to 560 mm there).
     if (choice == Predictor::kNone && !deferred && opt_.method == SessionMethod::kGlobal) {
       Vector3d probe;
       if (GlobalPredict(*slot, m, &probe)) choice = Predictor::kGlobal;

@@ -22,10 +22,11 @@
 //   2. Global low-rank model (the `global` method, kept to measure the local
 //      one against; it is not the local method's fallback: where no local
 //      model can be fitted, the marker is carried with the rigid motion of
-//      its nearest markers, which misses less). Every frame is rigidly aligned to a running reference shape
-//      (weighted Kabsch over visible markers), and the aligned frame is
-//      modelled as mean + U w with U a 3M x r orthonormal basis (survey Eq. 4,
-//      frame representation Eq. 2). U is tracked per frame on the observed
+//      its nearest markers, which misses less). Every frame is rigidly
+//      aligned to a running reference shape (weighted Kabsch over visible
+//      markers), and the aligned frame is modelled as mean + U w with U a
+//      3M x r orthonormal basis (survey Eq. 4, frame representation Eq. 2).
+//      With the global method, U is tracked per frame on the observed
 //      entries by a Grassmannian rank-one update (GROUSE, Balzano et al. 2010,
 //      the same family as PETRELS) and re-anchored by a warm-started
 //      soft-impute window solve (survey Eq. 21, Alg. 2, Sec. 8.2) that runs off

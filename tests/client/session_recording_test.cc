@@ -105,17 +105,18 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
 
 // No fill of the local method (the default) steps farther from the value
 // published the frame before than a marker on a body moves in a frame (20 m/s,
-// plus 50 mm), over 8 seeds of the burst at mend eval's timing; with the
-// global method the guard against such steps fires. Where two bursts overlap, 29 of the 41 markers are gone for
-// a few frames, a whole leg with them, and the global model is aligned on a
-// dozen markers of the upper body. When it was the local method's fallback,
-// the engine stepped by 271 mm in one frame on seed 7 and, with a change to
-// the local fits tried and not kept (every other frame read), by 1.45 m on
-// seed 2 (the global model's value under the floor), the offset carried from
-// it keeping the shin 2.7 m off for half a second. The local method no longer
-// falls back to it. The global method's fills that step so far are carried
-// with the neighbours instead (rejected_fills), yet it still steps by up to
-// 465 mm on these cuts (seed 4): not asserted here, not yet understood.
+// plus 50 mm), over 8 seeds of the burst at mend eval's timing; with the global
+// method the guard against such steps fires. Where two bursts overlap, 29 of
+// the 41 markers are gone for a few frames, a whole leg with them, and the
+// global model is aligned on a dozen markers of the upper body. When it was the
+// local method's fallback, the engine stepped by 271 mm in one frame on seed 7
+// and, with a change to the local fits tried and not kept (every other frame
+// read), by 1.45 m on seed 2 (the global model's value under the floor), the
+// offset carried from it keeping the shin 2.7 m off for half a second. The
+// local method no longer falls back to it. The global method's fills that step
+// so far are carried with the neighbours instead (rejected_fills), yet it still
+// steps by up to 465 mm on these cuts (seed 4): not asserted here, not yet
+// understood.
 TEST(SessionOnRecording, FillsNeverStepFartherThanABodyMovesInAFrame) {
   Motion truth;
   ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
