@@ -68,9 +68,11 @@ void StreamProcessor::OnDescription(const IngestedDescription& d, int64_t now_ns
     if (state_ == StreamState::kActive) {
       spdlog::info("stream '{}': new epoch {} replaces epoch {} (producer restarted)", stream_id_,
                    d.epoch, epoch_);
-      EndEpoch("new epoch", now_ns, &deltas);
+      // The stream stays active in the status while the new epoch starts, so
+      // a full stream table never forgets it in between.
+      EndEpoch("new epoch", StreamState::kActive, now_ns, &deltas);
     }
-    StartEpoch(d, now_ns, &deltas);
+    if (!StartEpoch(d, now_ns, &deltas)) state_ = StreamState::kEnded;
   } else if (!SameLayout(d.info, *info_)) {
     if (state_ == StreamState::kEnded) {
       StartEpoch(d, now_ns, &deltas);
@@ -246,8 +248,7 @@ void StreamProcessor::OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_
                std::to_string(epoch_),
            now_ns, &deltas);
   } else if (state_ == StreamState::kActive) {
-    EndEpoch("end of stream", now_ns, &deltas, &last_sequence);
-    state_ = StreamState::kEnded;
+    EndEpoch("end of stream", StreamState::kEnded, now_ns, &deltas, &last_sequence);
   } else if (state_ == StreamState::kIdle) {
     // Already flushed (and StreamEnded published) by the idle timeout.
     sequencer_.CloseAt(last_sequence);
@@ -260,8 +261,7 @@ void StreamProcessor::OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_
 void StreamProcessor::OnIdleCheck(int64_t now_ns) {
   if (state_ != StreamState::kActive || now_ns - last_activity_ns_ < options_.idle_timeout_ns) return;
   Deltas deltas;
-  EndEpoch("idle timeout", now_ns, &deltas);
-  state_ = StreamState::kIdle;
+  EndEpoch("idle timeout", StreamState::kIdle, now_ns, &deltas);
   RetireSession();
   Apply(&deltas);
 }
@@ -285,8 +285,7 @@ uint64_t StreamProcessor::OnReset(int64_t now_ns) {
 void StreamProcessor::OnShutdown(int64_t now_ns) {
   if (state_ != StreamState::kActive) return;
   Deltas deltas;
-  EndEpoch("shutdown", now_ns, &deltas);
-  state_ = StreamState::kEnded;
+  EndEpoch("shutdown", StreamState::kEnded, now_ns, &deltas);
   Apply(&deltas);
 }
 
@@ -311,13 +310,16 @@ void StreamProcessor::Adopt(SolveTicket& ticket, int64_t now_ns, Deltas* deltas)
   }
 }
 
-void StreamProcessor::EndEpoch(const std::string& reason, int64_t now_ns, Deltas* deltas,
-                               const uint64_t* last_sequence) {
+void StreamProcessor::EndEpoch(const std::string& reason, StreamState next, int64_t now_ns,
+                               Deltas* deltas, const uint64_t* last_sequence) {
   released_.clear();
   sequencer_.Flush(&released_);
   Feed(&released_, now_ns, deltas);
   if (last_sequence) sequencer_.CloseAt(*last_sequence);
   FlushSession(now_ns, deltas);
+  state_ = next;
+  Apply(deltas);
+  *deltas = Deltas();
   OutboundMessage m;
   m.kind = OutboundMessage::Kind::kEnded;
   m.stream_id = stream_id_;

@@ -157,8 +157,12 @@ class StreamProcessor {
   bool StartSession(int64_t now_ns, Deltas* deltas);
   void RetireSession();  // drops the session, keeping its counters in the totals
   void PublishDescription(int64_t now_ns);
-  // Flushes the sequencer and the session and publishes StreamEnded(reason).
-  void EndEpoch(const std::string& reason, int64_t now_ns, Deltas* deltas,
+  // Flushes the sequencer and the session, enters `next` (kEnded, kIdle, or
+  // kActive when a new epoch follows at once), applies `deltas` to the metrics
+  // and clears them, and only then publishes StreamEnded(reason): a client
+  // that has seen the end finds the stream ended in the status, and a new
+  // stream can take its place in a full stream table.
+  void EndEpoch(const std::string& reason, StreamState next, int64_t now_ns, Deltas* deltas,
                 const uint64_t* last_sequence = nullptr);
   // Pushes released frames into the session and publishes what comes out.
   void Feed(std::vector<IngestedFrame>* released, int64_t now_ns, Deltas* deltas);

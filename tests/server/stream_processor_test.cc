@@ -25,6 +25,7 @@ class RecordingSink : public StreamSink {
  public:
   bool Publish(OutboundMessage m) override {
     if (full) return false;
+    if (m.kind == OutboundMessage::Kind::kEnded && m.metrics) at_end.push_back(m.metrics->Snapshot());
     messages.push_back(std::move(m));
     return true;
   }
@@ -52,6 +53,7 @@ class RecordingSink : public StreamSink {
   }
   bool full = false;
   std::vector<OutboundMessage> messages;
+  std::vector<StreamStatsSnapshot> at_end;  // the stream's status as each StreamEnded went out
   std::vector<std::shared_ptr<SolveTicket>> solves;
 };
 
@@ -284,6 +286,35 @@ TEST(StreamProcessor, ShutdownFlushesHeldFrames) {
   fx.processor.OnShutdown(0);
   EXPECT_EQ(fx.sink.FrameSequences().size(), 10u);
   EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kEnded)->reason, "shutdown");
+}
+
+// A client that has seen StreamEnded may act on the status at once (the
+// daemon forgets ended streams to make room for new ones), so the status must
+// already show the end, with every frame of the epoch counted once.
+TEST(StreamProcessor, StatusShowsTheEndBeforeStreamEndedIsPublished) {
+  Fixture fx(Options(50.0));
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnIdleCheck(1'000'000'001);
+  fx.processor.OnFrame(MakeFrame(10), 2'000'000'000);
+  fx.processor.OnEnd(1, 10, 2'000'000'000);
+  fx.processor.OnDescription(Description(2), 2'000'000'000);
+  for (uint64_t q = 0; q < 5; ++q) fx.processor.OnFrame(MakeFrame(q, 2), 2'000'000'000);
+  fx.processor.OnDescription(Description(3), 2'000'000'000);  // a new epoch follows at once
+  fx.processor.OnShutdown(2'000'000'000);
+  ASSERT_EQ(fx.sink.at_end.size(), 4u);
+  EXPECT_EQ(fx.sink.at_end[0].state, StreamState::kIdle);
+  EXPECT_EQ(fx.sink.at_end[0].frames_in, 10u);
+  EXPECT_EQ(fx.sink.at_end[1].state, StreamState::kEnded);
+  EXPECT_EQ(fx.sink.at_end[1].frames_in, 11u);
+  // Replaced by a new epoch, the stream stays active: it is never forgotten
+  // between its two epochs.
+  EXPECT_EQ(fx.sink.at_end[2].state, StreamState::kActive);
+  EXPECT_EQ(fx.sink.at_end[2].frames_in, 16u);
+  EXPECT_EQ(fx.sink.at_end[3].state, StreamState::kEnded);
+  const auto stats = fx.metrics->Snapshot();
+  EXPECT_EQ(stats.frames_in, 16u);
+  EXPECT_EQ(stats.epochs, 3u);
 }
 
 TEST(StreamProcessor, ResetFlushesAndKeepsServing) {
