@@ -300,31 +300,52 @@ class Job final : public WindowSolveJob {
 
   void Run() override {
     snapshot_.retired.clear();
-    MatrixXd x;
-    Mask obs;
-    MaterialiseWindow(snapshot_, &x, &obs);
-    const int frames = static_cast<int>(x.rows());
-    const int markers = static_cast<int>(obs.cols());
+    const int markers = snapshot_.markers;
     auto model = std::make_shared<Model>();
 
     // 1. Pair statistics (cost O(W M^2)): the rigidity of each pair, and the
     // score neighbours are ranked by (SessionOptions::proximity_weight).
+    // Read frame by frame from the chunks (rows of contiguous coordinates),
+    // each pair's sums over the frames in order, into packed upper-triangle
+    // accumulators that stay in cache.
+    std::vector<double> sum(static_cast<size_t>(markers) * markers), sum2(sum.size());
+    std::vector<int> count(sum.size());
+    std::vector<int> seen;
+    seen.reserve(markers);
+    for (const auto& chunk : snapshot_.chunks) {
+      const int64_t lo = std::max(snapshot_.first, chunk->first);
+      const int64_t hi = std::min(snapshot_.end, chunk->first + chunk->rows);
+      for (int64_t f = lo; f < hi; ++f) {
+        const int c = static_cast<int>(f - chunk->first);
+        const double* p = chunk->positions.row(c).data();
+        seen.clear();
+        for (int m = 0; m < markers; ++m)
+          if (chunk->observed(c, m)) seen.push_back(m);
+        for (size_t i = 0; i < seen.size(); ++i) {
+          const int a = seen[i];
+          const double* pa = p + 3 * a;
+          const size_t row = static_cast<size_t>(a) * markers;
+          for (size_t j = i + 1; j < seen.size(); ++j) {
+            const int b = seen[j];
+            const double* pb = p + 3 * b;
+            const double dx = pa[0] - pb[0], dy = pa[1] - pb[1], dz = pa[2] - pb[2];
+            const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+            sum[row + b] += d;
+            sum2[row + b] += d * d;
+            ++count[row + b];
+          }
+        }
+      }
+    }
     model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
     MatrixXd score = model->distance_std_mm;
     for (int a = 0; a < markers; ++a) {
       for (int b = a + 1; b < markers; ++b) {
-        double s = 0, s2 = 0;
-        int n = 0;
-        for (int f = 0; f < frames; ++f) {
-          if (!obs(f, a) || !obs(f, b)) continue;
-          const double d = (x.block<1, 3>(f, 3 * a) - x.block<1, 3>(f, 3 * b)).norm();
-          s += d;
-          s2 += d * d;
-          ++n;
-        }
+        const size_t k = static_cast<size_t>(a) * markers + b;
+        const int n = count[k];
         if (n < kMinCoObserved) continue;
-        const double mean = s / n;
-        const double sd = std::sqrt(std::max(0.0, s2 / n - mean * mean));
+        const double mean = sum[k] / n;
+        const double sd = std::sqrt(std::max(0.0, sum2[k] / n - mean * mean));
         model->distance_std_mm(a, b) = model->distance_std_mm(b, a) = sd;
         score(a, b) = score(b, a) = sd + options_.proximity_weight * mean;
       }
@@ -337,9 +358,23 @@ class Job final : public WindowSolveJob {
       std::sort(r.begin(), r.end(), [&](int p, int q) { return score(m, p) < score(m, q); });
     }
 
-    // 2. Rigid normalisation and the global low-rank model.
+    // 2. Rigid normalisation and the global low-rank model, for the global
+    // method only: no other method reads them (the local method ranks
+    // neighbours from step 1 and fits its models per gap; where it cannot, it
+    // carries the marker, see FillMarker). Soft-impute is nearly all of a
+    // solve's cost (O(iterations W (3M)^2) against step 1's O(W M^2)), and
+    // skipping it keeps the other core free for the per-frame path.
     model->reference = snapshot_.reference;
     model->reference_known = snapshot_.reference_known;
+    if (options_.method != SessionMethod::kGlobal) {
+      model->converged = true;  // nothing to iterate; the basis stays empty (rank 0)
+      result_ = std::move(model);
+      return;
+    }
+    MatrixXd x;
+    Mask obs;
+    MaterialiseWindow(snapshot_, &x, &obs);
+    const int frames = static_cast<int>(x.rows());
     auto transforms = AlignWindow(x, obs, &model->reference, &model->reference_known, 2);
     MatrixXd aligned = MatrixXd::Zero(frames, 3 * markers);
     Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic> obs3(frames, 3 * markers);

@@ -194,13 +194,15 @@ struct SessionCounters {
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame
   uint64_t solves_not_converged = 0;
-  int current_rank = 0;
+  int current_rank = 0;  // of the global model; 0 unless the method is global
 };
 
 class Session;
 
 // A window solve, prepared by a Session and run anywhere. Owns a snapshot of
-// the window; Run() is pure computation (cost: O(iterations * W * (3M)^2)).
+// the window; Run() is pure computation (cost: O(W M^2) for the pair
+// statistics every method ranks neighbours by, plus O(iterations * W * (3M)^2)
+// for the global method's soft-impute).
 class WindowSolveJob {
  public:
   virtual ~WindowSolveJob() = default;

@@ -235,24 +235,35 @@ TEST(Session, OutputIsAPureFunctionOfTheInput) {
 }
 
 TEST(Session, BackgroundSolveAdoptedLateIsCounted) {
-  Motion motion = RigidBodies(200, 2, 120.0, 11);
-  SessionOptions o = Options(0);
-  o.solve_first_frames = 20;
-  o.solve_adopt_delay_frames = 5;
-  auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, o);
-  ASSERT_TRUE(session.ok());
-  std::vector<RepairedFrame> out;
-  std::unique_ptr<WindowSolveJob> job;
-  for (int f = 0; f < 60; ++f) {
-    ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
-    if (!job) job = (*session)->TakeWindowSolve();
-    if (job && f == 40) {  // 20 frames after it was prepared: late
-      job->Run();
-      (*session)->AdoptWindowSolve(std::move(job));
+  // Only the global method fits a global model (and has a rank); the others'
+  // solves compute the pair statistics alone.
+  for (SessionMethod method : {SessionMethod::kLocal, SessionMethod::kGlobal}) {
+    Motion motion = RigidBodies(200, 2, 120.0, 11);
+    SessionOptions o = Options(0);
+    o.method = method;
+    o.solve_first_frames = 20;
+    o.solve_adopt_delay_frames = 5;
+    auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, o);
+    ASSERT_TRUE(session.ok());
+    std::vector<RepairedFrame> out;
+    std::unique_ptr<WindowSolveJob> job;
+    for (int f = 0; f < 60; ++f) {
+      ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
+      if (!job) job = (*session)->TakeWindowSolve();
+      if (job && f == 40) {  // 20 frames after it was prepared: late
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+    }
+    const SessionCounters& c = (*session)->counters();
+    EXPECT_EQ(c.solves_late, 1u) << SessionMethodName(method);
+    EXPECT_EQ(c.solves_not_converged, 0u) << SessionMethodName(method);
+    if (method == SessionMethod::kGlobal) {
+      EXPECT_GE(c.current_rank, 1);
+    } else {
+      EXPECT_EQ(c.current_rank, 0);
     }
   }
-  EXPECT_EQ((*session)->counters().solves_late, 1u);
-  EXPECT_GE((*session)->counters().current_rank, 1);
 }
 
 TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
