@@ -306,8 +306,8 @@ class Job final : public WindowSolveJob {
     // 1. Pair statistics (cost O(W M^2)): the rigidity of each pair, and the
     // score neighbours are ranked by (SessionOptions::proximity_weight).
     // Read frame by frame from the chunks (rows of contiguous coordinates),
-    // each pair's sums over the frames in order, into packed upper-triangle
-    // accumulators that stay in cache.
+    // each pair's sums taken over the frames in order (as pair by pair down
+    // the columns, to the bit), into the upper triangle of M x M accumulators.
     std::vector<double> sum(static_cast<size_t>(markers) * markers), sum2(sum.size());
     std::vector<int> count(sum.size());
     std::vector<int> seen;
