@@ -30,7 +30,8 @@
 //      entries by a Grassmannian rank-one update (GROUSE, Balzano et al. 2010,
 //      the same family as PETRELS) and re-anchored by a warm-started
 //      soft-impute window solve (survey Eq. 21, Alg. 2, Sec. 8.2) that runs off
-//      the per-frame path (WindowSolveJob).
+//      the per-frame path (WindowSolveJob). The other methods' window solve
+//      computes only the pair statistics the local model ranks neighbours by.
 //   3. Continuity. The offset between the last published value of m and the
 //      model's value at the same frame is carried into the gap (fading with
 //      offset_decay_frames while m is predicted), and, once the
