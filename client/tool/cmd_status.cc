@@ -125,7 +125,8 @@ int RunStatus(const Args& args) {
                 "(n=%llu)\n",
                 l.p50_ns() / 1e3, l.p99_ns() / 1e3, l.p999_ns() / 1e3, l.max_ns() / 1e3,
                 static_cast<unsigned long long>(l.count()));
-    std::printf("  model      rank %u, %llu window solves\n", t.model_rank(),
+    std::printf("  model      global model rank %u (0 unless the method is global), %llu window solves\n",
+                t.model_rank(),
                 static_cast<unsigned long long>(t.solves()));
   }
   return 0;
