@@ -84,20 +84,27 @@ struct Snapshot {
   std::vector<std::shared_ptr<const void>> retired;
 };
 
+// Calls fn(r, chunk, c) for every frame of the snapshot in order: r its row
+// in the window, c its row in `chunk`.
+template <typename F>
+void ForEachWindowRow(const Snapshot& snap, F&& fn) {
+  for (const auto& chunk : snap.chunks) {
+    const int64_t lo = std::max(snap.first, chunk->first);
+    const int64_t hi = std::min(snap.end, chunk->first + chunk->rows);
+    for (int64_t f = lo; f < hi; ++f)
+      fn(static_cast<int>(f - snap.first), *chunk, static_cast<int>(f - chunk->first));
+  }
+}
+
 // The snapshot's frames as a W x 3M matrix and a W x M mask.
 void MaterialiseWindow(const Snapshot& snap, MatrixXd* x, Mask* obs) {
   const int rows = static_cast<int>(snap.end - snap.first);
   x->resize(rows, 3 * snap.markers);
   obs->resize(rows, snap.markers);
-  for (const auto& chunk : snap.chunks) {
-    const int64_t lo = std::max(snap.first, chunk->first);
-    const int64_t hi = std::min(snap.end, chunk->first + chunk->rows);
-    for (int64_t f = lo; f < hi; ++f) {
-      const int r = static_cast<int>(f - snap.first), c = static_cast<int>(f - chunk->first);
-      x->row(r) = chunk->positions.row(c);
-      for (int m = 0; m < snap.markers; ++m) (*obs)(r, m) = chunk->observed(c, m) != 0;
-    }
-  }
+  ForEachWindowRow(snap, [&](int r, const FrameChunk& chunk, int c) {
+    x->row(r) = chunk.positions.row(c);
+    for (int m = 0; m < snap.markers; ++m) (*obs)(r, m) = chunk.observed(c, m) != 0;
+  });
 }
 
 // Iterative Procrustes: aligns each frame's visible markers to a reference,
@@ -312,31 +319,26 @@ class Job final : public WindowSolveJob {
     std::vector<int> count(sum.size());
     std::vector<int> seen;
     seen.reserve(markers);
-    for (const auto& chunk : snapshot_.chunks) {
-      const int64_t lo = std::max(snapshot_.first, chunk->first);
-      const int64_t hi = std::min(snapshot_.end, chunk->first + chunk->rows);
-      for (int64_t f = lo; f < hi; ++f) {
-        const int c = static_cast<int>(f - chunk->first);
-        const double* p = chunk->positions.row(c).data();
-        seen.clear();
-        for (int m = 0; m < markers; ++m)
-          if (chunk->observed(c, m)) seen.push_back(m);
-        for (size_t i = 0; i < seen.size(); ++i) {
-          const int a = seen[i];
-          const double* pa = p + 3 * a;
-          const size_t row = static_cast<size_t>(a) * markers;
-          for (size_t j = i + 1; j < seen.size(); ++j) {
-            const int b = seen[j];
-            const double* pb = p + 3 * b;
-            const double dx = pa[0] - pb[0], dy = pa[1] - pb[1], dz = pa[2] - pb[2];
-            const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
-            sum[row + b] += d;
-            sum2[row + b] += d * d;
-            ++count[row + b];
-          }
+    ForEachWindowRow(snapshot_, [&](int, const FrameChunk& chunk, int c) {
+      const double* p = chunk.positions.row(c).data();
+      seen.clear();
+      for (int m = 0; m < markers; ++m)
+        if (chunk.observed(c, m)) seen.push_back(m);
+      for (size_t i = 0; i < seen.size(); ++i) {
+        const int a = seen[i];
+        const double* pa = p + 3 * a;
+        const size_t row = static_cast<size_t>(a) * markers;
+        for (size_t j = i + 1; j < seen.size(); ++j) {
+          const int b = seen[j];
+          const double* pb = p + 3 * b;
+          const double dx = pa[0] - pb[0], dy = pa[1] - pb[1], dz = pa[2] - pb[2];
+          const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+          sum[row + b] += d;
+          sum2[row + b] += d * d;
+          ++count[row + b];
         }
       }
-    }
+    });
     model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
     MatrixXd score = model->distance_std_mm;
     for (int a = 0; a < markers; ++a) {
