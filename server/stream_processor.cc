@@ -30,7 +30,6 @@ struct StreamProcessor::Deltas {
   uint64_t deadline_missed = 0;
   uint64_t invalid_values = 0;  // made missing by the decoder
   std::vector<std::pair<std::string, uint64_t>> rejects;
-  bool layout_changed = false;
   bool epoch_started = false;
 
   void AddReject(const std::string& cause) {
@@ -125,7 +124,6 @@ bool StreamProcessor::StartEpoch(const IngestedDescription& d, int64_t now_ns, D
   have_last_capture_ = false;
   frames_published_epoch_ = 0;
   deltas->epoch_started = true;
-  deltas->layout_changed = true;
   spdlog::info("stream '{}': started epoch {} ({} markers at {} Hz, lookahead {} frames, window {} frames)",
                stream_id_, epoch_, info_->marker_count(), info_->rate_hz,
                session_options_.lookahead_frames, session_options_.window_frames);
