@@ -1441,7 +1441,15 @@ class SessionImpl final : public Session {
       bool current_usable = tr.local.valid;
       for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
       if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
-      if (nb.size() >= 3) {
+      // A gap of at most bridge_without_fit_frames frames whose return the
+      // lookahead sees is not worth a fit: the current model serves if its
+      // neighbours are usable, else the marker is carried with its nearest
+      // markers and interpolated to the return (SessionOptions).
+      const bool short_gap = back >= 0 && tr.last_seen >= 0 &&
+                             back - tr.last_seen - 1 <= opt_.bridge_without_fit_frames;
+      if (short_gap) {
+        if (current_usable) choice = Predictor::kLocal;
+      } else if (nb.size() >= 3) {
         const bool same = Current(tr, nb, t);
         // A model of the same neighbours fitted less than the refit interval
         // ago is reused, also when a new gap starts (a flickering marker).
@@ -1756,6 +1764,7 @@ Status SessionOptions::Validate() const {
   if (max_quick_fits_per_frame < 0) return bad("max_quick_fits_per_frame", "must be >= 0");
   if (quick_fit_frames < 4) return bad("quick_fit_frames", "must be >= 4");
   if (fit_ahead_below < 0) return bad("fit_ahead_below", "must be >= 0");
+  if (bridge_without_fit_frames < 0) return bad("bridge_without_fit_frames", "must be >= 0");
   if (max_refits_per_frame < 0 || max_refits_per_frame > max_fits_per_frame)
     return bad("max_refits_per_frame", "must be in [0, max_fits_per_frame]");
   if (max_rank < 1) return bad("max_rank", "must be >= 1");

@@ -144,6 +144,14 @@ struct SessionOptions {
   // lookahead; each such frame up to this many fits, its own included.
   // 0 = off; no effect without lookahead.
   int fit_ahead_below = 2;
+  // A gap of at most this many frames whose return the lookahead sees fits no
+  // local model: the marker's current model serves if its neighbours are
+  // seen on both sides, else it is carried with its nearest markers and
+  // interpolated to the return. Two frames at 120 Hz: a fit costs 10-20 us
+  // of a frame's budget, and across 17 ms the interpolation misses as little
+  // (measured on flicker, 1-10 frame gaps: 15% fewer fits, the mean error
+  // 0.02 mm more; README, "Cost"). 0 = every gap may fit.
+  int bridge_without_fit_frames = 2;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
   // exp(-d / offset_decay_frames) with the frames d into the gap: a miss at

@@ -172,6 +172,29 @@ TEST(Session, GapEndMeetsObservedTrajectoryWithoutJump) {
   EXPECT_LT((back - last_fill - step_true).norm(), 2.0);
 }
 
+// A gap of at most bridge_without_fit_frames frames whose return the
+// lookahead sees fits no local model; a longer one does. Both are filled to
+// within a millimetre on rigid segments (the short one carried with its
+// segment and interpolated to the return). With the option at 0 the short
+// gap fits a model too.
+TEST(Session, GapsOfAFewFramesSeenEndToEndFitNoModel) {
+  Motion truth = RigidBodies(600, 4, 120.0, 12);
+  Motion input = truth;
+  for (int f = 300; f < 302; ++f) input.observed(f, 1) = false;  // 2 frames
+  for (int f = 400; f < 403; ++f) input.observed(f, 5) = false;  // 3 frames
+  SessionOptions o = Options(30);
+  ASSERT_EQ(o.bridge_without_fit_frames, 2);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->counters.local_fits, 1u) << "the 3-frame gap only";
+  EXPECT_LT(MaxError(truth, filled->motion, 1, 300, 302), 1.0);
+  EXPECT_LT(MaxError(truth, filled->motion, 5, 400, 403), 1.0);
+  o.bridge_without_fit_frames = 0;
+  auto every = FillByStreaming(input, o);
+  ASSERT_TRUE(every.ok()) << every.status().ToString();
+  EXPECT_EQ(every->counters.local_fits, 2u);
+}
+
 TEST(Session, MarkerNeverSeenIsUnrecoverableAndZero) {
   Motion motion = RigidBodies(100, 2, 120.0, 6);
   for (int f = 0; f < 50; ++f) motion.observed(f, 3) = false;
@@ -401,6 +424,7 @@ TEST(Session, ModelIsNotRefittedMidGapWhenTheReturnIsNear) {
   for (int f = 300; f < 306; ++f) input.observed(f, 1) = false;
   for (int f = 300; f < 302; ++f) input.observed(f, 0) = false;
   SessionOptions o = Options(30);
+  o.bridge_without_fit_frames = 0;  // marker 0's 2-frame gap fits a model too
   auto kept = FillByStreaming(input, o);
   ASSERT_TRUE(kept.ok()) << kept.status().ToString();
   o.refit_interval_frames = 0;
