@@ -661,6 +661,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o.fit_ahead_below = -1;
   EXPECT_NE(o.Validate().message().find("fit_ahead_below"), std::string::npos);
   o = SessionOptions();
+  o.bridge_without_fit_frames = -1;
+  EXPECT_NE(o.Validate().message().find("bridge_without_fit_frames"), std::string::npos);
+  o = SessionOptions();
   o.proximity_weight = -0.1;
   EXPECT_NE(o.Validate().message().find("proximity_weight"), std::string::npos);
   o = SessionOptions();
