@@ -990,7 +990,9 @@ class SessionImpl final : public Session {
       bool seen_until = true;
       for (int64_t n = t + 1; n < s && seen_until; ++n) seen_until = At(n).in.observed[m] != 0;
       if (!seen_until) continue;
-      const std::vector<int> nb = GapNeighbours(m, s, ReturnAfter(m, s), &usable);
+      const int64_t back = ReturnAfter(m, s);
+      if (back >= 0 && back - s <= opt_.bridge_without_fit_frames) continue;  // fits no model (Emit)
+      const std::vector<int> nb = GapNeighbours(m, s, back, &usable);
       if (nb.size() < 3) continue;
       if (Current(tr, nb, s) && !tr.local.quick) continue;  // its first frame will reuse the model
       ++fits;
