@@ -944,6 +944,13 @@ class SessionImpl final : public Session {
     return -1;
   }
 
+  // A gap from frame `first` whose return the lookahead sees at `back` (-1:
+  // not seen) fits no local model when it is at most
+  // bridge_without_fit_frames frames long (SessionOptions).
+  bool FitsNoModel(int64_t first, int64_t back) const {
+    return back >= 0 && back - first <= opt_.bridge_without_fit_frames;
+  }
+
   // The neighbours m is modelled from when missing at t: seen at t and where
   // it returns (back >= 0), so the model can bridge the whole gap. `usable`:
   // the markers seen at both.
@@ -991,7 +998,7 @@ class SessionImpl final : public Session {
       for (int64_t n = t + 1; n < s && seen_until; ++n) seen_until = At(n).in.observed[m] != 0;
       if (!seen_until) continue;
       const int64_t back = ReturnAfter(m, s);
-      if (back >= 0 && back - s <= opt_.bridge_without_fit_frames) continue;  // fits no model (Emit)
+      if (FitsNoModel(s, back)) continue;
       const std::vector<int> nb = GapNeighbours(m, s, back, &usable);
       if (nb.size() < 3) continue;
       if (Current(tr, nb, s) && !tr.local.quick) continue;  // its first frame will reuse the model
@@ -1443,13 +1450,10 @@ class SessionImpl final : public Session {
       bool current_usable = tr.local.valid;
       for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
       if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
-      // A gap of at most bridge_without_fit_frames frames whose return the
-      // lookahead sees is not worth a fit: the current model serves if its
+      // A gap too short to be worth a fit: the current model serves if its
       // neighbours are usable, else the marker is carried with its nearest
-      // markers and interpolated to the return (SessionOptions).
-      const bool short_gap = back >= 0 && tr.last_seen >= 0 &&
-                             back - tr.last_seen - 1 <= opt_.bridge_without_fit_frames;
-      if (short_gap) {
+      // markers and interpolated to the return.
+      if (FitsNoModel(tr.last_seen + 1, back)) {
         if (current_usable) choice = Predictor::kLocal;
       } else if (nb.size() >= 3) {
         const bool same = Current(tr, nb, t);
