@@ -396,7 +396,11 @@ TEST(MenddOverload, EightStreamsAtFullSpeedLoseNothingWhileTheWorkersAreBusy) {
   EXPECT_EQ(send_failures.load(), 0);
   auto control = client::ControlClient::Connect(daemon->control());
   ASSERT_TRUE(control.ok());
-  // Wait (bounded) until every stream has ended, then check mendd's counts.
+  // Wait (bounded) until every stream has ended and its last frames have left
+  // the publish queue, then check mendd's counts. A stream is "ended" once its
+  // strand has flushed the lookahead to the publisher; frames_out counts what
+  // the publisher thread has sent, which can trail it by the lookahead's
+  // frames (frames_pending says so meanwhile).
   mend::v1::StatusReply reply;
   for (int i = 0; i < 1200; ++i) {
     auto status = control->Status("");
@@ -404,7 +408,9 @@ TEST(MenddOverload, EightStreamsAtFullSpeedLoseNothingWhileTheWorkersAreBusy) {
     reply = *status;
     int ended = 0;
     for (const auto& st : reply.streams())
-      if (st.stream_id().rfind("busy-", 0) == 0 && st.state() == "ended") ++ended;
+      if (st.stream_id().rfind("busy-", 0) == 0 && st.state() == "ended" &&
+          st.frames_pending() == 0)
+        ++ended;
     if (ended == kStreams) break;
     std::this_thread::sleep_for(100ms);
   }
