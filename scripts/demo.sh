@@ -35,7 +35,7 @@ echo "== record the repaired stream (in the background)"
 "$MEND" record --from "$PUBLISH" --stream demo --out "$OUT/repaired.c3d" --states "$OUT/states.csv" \
         --truth data/85_02.c3d --timeout-ms 60000 > "$OUT/record.txt" &
 RECORD=$!
-sleep 1  # let the subscription reach mendd
+sleep 3  # let the subscription reach mendd (a SUB socket cannot tell when it has)
 
 echo "== replay data/85_02.c3d at real time with '$PROTOCOL' occlusions"
 "$MEND" replay data/85_02.c3d --to "$INGEST" --stream demo --speed 1 --occlude "$PROTOCOL" --seed 1

@@ -597,8 +597,11 @@ TEST(ControlClient, LateReplyToAnAbandonedRequestIsNotTakenForTheNextOne) {
   // The server holds its first reply until the client has given up on it,
   // then answers it late, then answers the second request normally.
   std::atomic<bool> client_gave_up{false};
-  FakeControlServer server([&](const std::string& req, int n) {
-    if (n == 1) {
+  FakeControlServer server([&](const std::string& req, int) {
+    // Keyed on the request, not its arrival: if "x" never got through before
+    // the client gave up, "y" must still be answered normally.
+    Result<mend::v1::ControlRequest> decoded = proto::DecodeControlRequest(req.data(), req.size());
+    if (decoded.ok() && decoded->has_status() && decoded->status().stream_id() == "x") {
       while (!client_gave_up) std::this_thread::sleep_for(1ms);
       mend::v1::ControlReply stale;
       stale.set_ok(true);

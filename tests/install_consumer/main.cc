@@ -27,7 +27,9 @@ int main() {
   info.rate_hz = 120.0;
   info.source = "install consumer";
   {
-    auto producer = mend::client::Producer::Connect(endpoint);
+    mend::client::ProducerOptions options;
+    options.linger_ms = 10000;  // a loaded machine may take more than the default 1 s to connect
+    auto producer = mend::client::Producer::Connect(endpoint, options);
     if (!producer.ok()) {
       std::fprintf(stderr, "consumer: %s\n", producer.status().ToString().c_str());
       return 1;

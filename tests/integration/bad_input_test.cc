@@ -128,7 +128,7 @@ class BadInput : public ::testing::Test {
   // reaches `expected`, then returns the last value read, for an exact check.
   static uint64_t Eventually(const std::function<uint64_t()>& read, uint64_t expected) {
     uint64_t got = read();
-    for (int i = 0; i < 200 && got < expected; ++i) {
+    for (int i = 0; i < 1200 && got < expected; ++i) {  // up to 60 s, as the other waits
       std::this_thread::sleep_for(50ms);
       got = read();
     }

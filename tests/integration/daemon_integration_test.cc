@@ -97,7 +97,10 @@ TEST(MenddIntegration, MendReplayAndRecordThroughTheDaemon) {
                                   "tool", "--out", out, "--states", states, "--timeout-ms", "60000"},
                                  dir + "/record.out", dir + "/record.err");
   ASSERT_TRUE(recorder.ok());
-  std::this_thread::sleep_for(1s);  // the recorder subscribes
+  // The recorder subscribes. A SUB socket cannot tell when its subscription
+  // has reached mendd; 3 s covers a loaded machine's exec, connect and
+  // handshake (a replay at full speed is over in milliseconds).
+  std::this_thread::sleep_for(3s);
   std::string replay_out;
   auto replay = RunMend({"replay", BundledRecording(), "--to", daemon->ingest(), "--stream", "tool",
                          "--speed", "0"},
@@ -136,7 +139,9 @@ TEST(MenddIntegration, MendReplayAndRecordThroughTheDaemon) {
 // A producer killed mid-stream (SIGKILL: no end of stream) and restarted (new
 // epoch); the other stream is served throughout and arrives complete.
 TEST(MenddIntegration, KilledAndRestartedProducerLeavesOtherStreamsServed) {
-  auto daemon = Mendd::Start({"--log-level", "warn"});
+  // No idle timeout on a loaded machine between the kill and the restart: the
+  // epoch must end "new epoch".
+  auto daemon = Mendd::Start({"--log-level", "warn", "--idle-timeout-ms", "60000"});
   ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
   StreamCollector collector(daemon->publish());
   Handshake(collector, daemon->ingest());
@@ -149,7 +154,8 @@ TEST(MenddIntegration, KilledAndRestartedProducerLeavesOtherStreamsServed) {
                                dir + "/steady.out", dir + "/steady.err");
   ASSERT_TRUE(steady.ok());
   auto victim = Process::Spawn({MEND_TOOL_PATH, "replay", BundledRecording(), "--to", daemon->ingest(),
-                                "--stream", "victim", "--speed", "4", "--epoch", "1", "--quiet"},
+                                "--stream", "victim", "--speed", "4", "--loop", "20", "--epoch", "1",
+                                "--quiet"},
                                dir + "/victim1.out", dir + "/victim1.err");
   ASSERT_TRUE(victim.ok());
   ASSERT_TRUE(collector.WaitFor(
@@ -275,7 +281,8 @@ TEST(MenddIntegration, DaemonRestartClientsReconnectByThemselves) {
 // SIGTERM publishes the frames held for lookahead, ends the streams
 // ("shutdown") and exits 0.
 TEST(MenddIntegration, SigtermDrainsHeldFramesAndExitsZero) {
-  auto daemon = Mendd::Start({"--log-level", "warn", "--lookahead-ms", "500"});  // 60 frames
+  auto daemon = Mendd::Start({"--log-level", "warn", "--lookahead-ms", "500",  // 60 frames
+                              "--idle-timeout-ms", "60000"});  // held until SIGTERM, however slow
   ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
   StreamCollector collector(daemon->publish());
   Handshake(collector, daemon->ingest());
@@ -334,7 +341,7 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
                                   "fill", "--out", recorded_path, "--timeout-ms", "60000"},
                                  dir + "/record.out", dir + "/record.err");
   ASSERT_TRUE(recorder.ok());
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(3s);  // the recorder subscribes (see MendReplayAndRecordThroughTheDaemon)
   std::string out;
   auto replay = RunMend({"replay", in, "--to", daemon->ingest(), "--stream", "fill", "--speed", "1"}, &out);
   ASSERT_TRUE(replay.ok());
@@ -435,7 +442,7 @@ TEST(MenddIntegration, PythonSubscriberReadsARealStream) {
     std::this_thread::sleep_for(50ms);
   ASSERT_NE(ReadFile(lines_path).find("\"ready\""), std::string::npos) << ReadFile(dir + "/python.err");
   StreamCollector collector(daemon->publish(), "py");
-  std::this_thread::sleep_for(1s);  // both subscriptions reach mendd
+  std::this_thread::sleep_for(3s);  // both subscriptions reach mendd (a SUB cannot tell when)
   auto motion = LoadForStreaming(BundledRecording());
   ASSERT_TRUE(motion.ok());
   SendRecording(daemon->ingest(), "py", *motion, 1);

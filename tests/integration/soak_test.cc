@@ -356,7 +356,11 @@ TEST(MenddOverload, EightStreamsAtFullSpeedLoseNothingWhileTheWorkersAreBusy) {
                                        streaming::OcclusionProtocol::kLong, 7);
   ASSERT_TRUE(mask.ok()) << mask.status().ToString();
   motion->observed = *mask;
-  auto daemon = Mendd::Start({"--log-level", "warn", "--stream-queue", queue});
+  // Under the sanitizers, 2 s before a queue counts as stuck (8 producers and
+  // the solves on 2 cores); the default 200 ms otherwise, as users run it.
+  std::vector<std::string> flags = {"--log-level", "warn", "--stream-queue", queue};
+  if (kUnderSanitizer) flags.insert(flags.end(), {"--overload-wait-ms", "2000"});
+  auto daemon = Mendd::Start(flags);
   ASSERT_TRUE(daemon.ok()) << daemon.status().ToString();
   std::vector<std::thread> producers;
   std::atomic<int> send_failures{0};

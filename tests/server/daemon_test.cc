@@ -24,6 +24,9 @@ class DaemonTest : public ::testing::Test {
     config_.publish_endpoint = "tcp://127.0.0.1:*";
     config_.control_endpoint = "tcp://127.0.0.1:*";
     config_.log_level = "warn";
+    // These tests end their streams themselves (end, reset, stop); a loaded
+    // machine's stall must not end one by the idle timeout first.
+    config_.idle_timeout_ms = 60000;
   }
   void StartDaemon() {
     daemon_ = std::make_unique<Daemon>(config_);
