@@ -950,6 +950,12 @@ class SessionImpl final : public Session {
   bool FitsNoModel(int64_t first, int64_t back) const {
     return back >= 0 && back - first <= opt_.bridge_without_fit_frames;
   }
+  // The frames a fit for the gap [first, back) reads around its frame: a
+  // short gap whose return the lookahead sees is fitted on the frames near it
+  // only (SessionOptions::short_gap_fit_frames); 0 = the whole window.
+  int FitSpan(int64_t first, int64_t back) const {
+    return back >= 0 && back - first <= opt_.short_gap_fit_frames ? opt_.quick_fit_frames : 0;
+  }
 
   // The neighbours m is modelled from when missing at t: seen at t and where
   // it returns (back >= 0), so the model can bridge the whole gap. `usable`:
@@ -1005,7 +1011,10 @@ class SessionImpl final : public Session {
       ++fits;
       ++counters_.local_fits;
       ++counters_.fits_ahead;
-      LocalModel lm = FitLocal(m, nb, s);
+      const int span = FitSpan(s, back);
+      if (span > 0) ++counters_.short_gap_fits;
+      LocalModel lm = FitLocal(m, nb, s, span);
+      lm.quick = false;  // the span chosen for the gap, not for want of budget
       if (!lm.valid) continue;
       tr.ahead = std::move(lm);
       tr.ahead_at = s;
@@ -1496,7 +1505,17 @@ class SessionImpl final : public Session {
           ++*fits;
           ++counters_.local_fits;
           if (!full_budget) ++counters_.quick_fits;
-          candidate = FitLocal(m, nb, t, full_budget ? 0 : opt_.quick_fit_frames);
+          const int span = FitSpan(tr.last_seen + 1, back);
+          if (full_budget && span > 0) ++counters_.short_gap_fits;
+          candidate = FitLocal(m, nb, t, full_budget ? span : opt_.quick_fit_frames);
+          // A short gap's fit that found too few frames near it (its
+          // neighbours missing there too) falls back to the whole window.
+          if (full_budget && span > 0 && !candidate.valid) {
+            ++*fits;
+            ++counters_.local_fits;
+            candidate = FitLocal(m, nb, t);
+          }
+          if (full_budget) candidate.quick = false;  // a short gap's span, not for want of budget
           if (candidate.valid) {
             choice = Predictor::kLocal;
             tr.failed_at = -1;
@@ -1771,6 +1790,7 @@ Status SessionOptions::Validate() const {
   if (quick_fit_frames < 4) return bad("quick_fit_frames", "must be >= 4");
   if (fit_ahead_below < 0) return bad("fit_ahead_below", "must be >= 0");
   if (bridge_without_fit_frames < 0) return bad("bridge_without_fit_frames", "must be >= 0");
+  if (short_gap_fit_frames < 0) return bad("short_gap_fit_frames", "must be >= 0");
   if (max_refits_per_frame < 0 || max_refits_per_frame > max_fits_per_frame)
     return bad("max_refits_per_frame", "must be in [0, max_fits_per_frame]");
   if (max_rank < 1) return bad("max_rank", "must be >= 1");

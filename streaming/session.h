@@ -152,6 +152,14 @@ struct SessionOptions {
   // (measured on flicker, 1-10 frame gaps: 15% fewer fits, the mean error
   // 0.02 mm more; README, "Cost"). 0 = every gap may fit.
   int bridge_without_fit_frames = 2;
+  // A gap of at most this many frames whose return the lookahead sees fits
+  // its model on the frames within quick_fit_frames of it only, as a quick
+  // fit does, and keeps it for the gap: the bridge to the return does most
+  // of the work there (measured on flicker: 466 of its 600 fits, the p99 47 ->
+  // 33 us, the mean error 0.02 mm more; README, "Cost"). Where too few frames
+  // near the gap have the marker and its neighbours, the whole window is
+  // read. 0 = every gap fits on the whole window.
+  int short_gap_fit_frames = 10;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
   // exp(-d / offset_decay_frames) with the frames d into the gap: a miss at
@@ -199,6 +207,7 @@ struct SessionCounters {
   uint64_t local_fits = 0;        // local models fitted (the costly step of a fill)
   uint64_t quick_fits = 0;        // ... of them quick fits, for want of budget (max_fits_per_frame)
   uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)
+  uint64_t short_gap_fits = 0;    // ... of them for a short gap, on the frames near it (short_gap_fit_frames)
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

@@ -195,6 +195,35 @@ TEST(Session, GapsOfAFewFramesSeenEndToEndFitNoModel) {
   EXPECT_EQ(every->counters.local_fits, 2u);
 }
 
+// A gap of at most short_gap_fit_frames whose return the lookahead sees fits
+// its model on the frames near it only (counted short_gap_fits), keeps it for
+// the gap (no refit in full later), and fills as closely as a full fit; a
+// longer gap fits on the whole window.
+TEST(Session, ShortGapsSeenEndToEndFitOnTheFramesNearThem) {
+  Motion truth = RigidBodies(600, 4, 120.0, 12);
+  Motion input = truth;
+  for (int f = 200; f < 203; ++f) input.observed(f, 1) = false;  // 3 frames
+  for (int f = 300; f < 310; ++f) input.observed(f, 5) = false;  // 10 frames
+  for (int f = 400; f < 411; ++f) input.observed(f, 9) = false;  // 11 frames
+  SessionOptions o = Options(30);
+  ASSERT_EQ(o.short_gap_fit_frames, 10);
+  ASSERT_EQ(o.refit_interval_frames, 10);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->counters.local_fits, 3u) << "one fit per gap, none refitted";
+  EXPECT_EQ(filled->counters.short_gap_fits, 2u) << "the 3- and 10-frame gaps";
+  EXPECT_EQ(filled->counters.quick_fits, 0u);
+  EXPECT_LT(MaxError(truth, filled->motion, 1, 200, 203), 1.0);
+  EXPECT_LT(MaxError(truth, filled->motion, 5, 300, 310), 1.0);
+  EXPECT_LT(MaxError(truth, filled->motion, 9, 400, 411), 1.0);
+  o.short_gap_fit_frames = 0;
+  auto full = FillByStreaming(input, o);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  EXPECT_EQ(full->counters.local_fits, 3u);
+  EXPECT_EQ(full->counters.short_gap_fits, 0u);
+  EXPECT_LT(MaxError(truth, full->motion, 5, 300, 310), 1.0);
+}
+
 TEST(Session, MarkerNeverSeenIsUnrecoverableAndZero) {
   Motion motion = RigidBodies(100, 2, 120.0, 6);
   for (int f = 0; f < 50; ++f) motion.observed(f, 3) = false;
@@ -663,6 +692,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.bridge_without_fit_frames = -1;
   EXPECT_NE(o.Validate().message().find("bridge_without_fit_frames"), std::string::npos);
+  o = SessionOptions();
+  o.short_gap_fit_frames = -1;
+  EXPECT_NE(o.Validate().message().find("short_gap_fit_frames"), std::string::npos);
   o = SessionOptions();
   o.proximity_weight = -0.1;
   EXPECT_NE(o.Validate().message().find("proximity_weight"), std::string::npos);
