@@ -22,7 +22,6 @@ using Eigen::MatrixXd;
 using Eigen::Vector3d;
 using Eigen::VectorXd;
 
-constexpr int kMaxTrainingFrames = 240;   // bounds the cost of one local fit
 constexpr int kMinTrainingFrames = 8;
 constexpr int kMinCoObserved = 10;        // pair statistics need this many shared frames
 
@@ -1074,17 +1073,18 @@ class SessionImpl final : public Session {
     candidates.reserve(static_cast<size_t>(end - first));
     pose_d2.reserve(static_cast<size_t>(end - first));
     // A long window (the daemon's default is 10 s) is read in full only
-    // within kMaxTrainingFrames / 2 frames of t, and at every stride-th
-    // frame farther out, at most about kMaxTrainingFrames frames there, so a
+    // within training_frames / 2 frames of t, and at every stride-th
+    // frame farther out, at most about training_frames frames there, so a
     // fit costs the same whatever the window: frames 1 / rate apart are
     // nearly the same pose. A sampled frame keeps its own weight, so the far
     // part of the window weighs less than read in full (measured: better on
     // edge and short, worse on one recording's long; see the README).
-    // Windows up to 2 kMaxTrainingFrames are read in full, as before.
-    const int64_t near = kMaxTrainingFrames / 2;
+    // Windows up to 2 training_frames are read in full, as before.
+    const int64_t max_training = opt_.training_frames;
+    const int64_t near = max_training / 2;
     const int64_t far_frames = std::max<int64_t>(0, (end - first) - (2 * near + 1));
     const int64_t stride =
-        end - first > 2 * kMaxTrainingFrames ? (far_frames + kMaxTrainingFrames - 1) / kMaxTrainingFrames : 1;
+        end - first > 2 * max_training ? (far_frames + max_training - 1) / max_training : 1;
     for (int64_t s = first, step = 1; s < end; s += step) {
       step = s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1);
       const int c = ScanColumn(s);
@@ -1114,10 +1114,10 @@ class SessionImpl final : public Session {
       candidates[i].weight = std::exp(-dt / opt_.temporal_scale_frames - pose);
       candidates[i].score = candidates[i].weight;
     }
-    if (static_cast<int>(candidates.size()) > kMaxTrainingFrames) {
-      std::nth_element(candidates.begin(), candidates.begin() + kMaxTrainingFrames, candidates.end(),
+    if (static_cast<int64_t>(candidates.size()) > max_training) {
+      std::nth_element(candidates.begin(), candidates.begin() + max_training, candidates.end(),
                        [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-      candidates.resize(kMaxTrainingFrames);
+      candidates.resize(static_cast<size_t>(max_training));
     }
     const int params = static_cast<int>(neighbours.size());  // (K-1) + 1
     LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
@@ -1783,6 +1783,7 @@ Status SessionOptions::Validate() const {
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
+  if (training_frames < kMinTrainingFrames) return bad("training_frames", "must be >= 8");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");
   if (!(ridge_noise_mm >= 0) || !std::isfinite(ridge_noise_mm)) return bad("ridge_noise_mm", "must be >= 0");
   if (max_fits_per_frame < 1) return bad("max_fits_per_frame", "must be >= 1");

@@ -102,6 +102,10 @@ struct SessionOptions {
   // picks markers on other limbs as readily as its own segment's. 0 = std only.
   double proximity_weight = 0.0025;
   double temporal_scale_frames = 240.0;
+  // A local fit's training frames, at most (this bounds its cost): the
+  // frames within training_frames / 2 of the frame it fills are read in full,
+  // the rest of the window is sampled, and the best weighted are kept.
+  int training_frames = 240;
   // Pose similarity: a training frame whose neighbour shape differs from the
   // current one by d (RMS of pairwise distance changes, mm) weighs
   // exp(-d^2 / (2 b q)), q the lower quartile of d^2 over the window; 0 = off.

@@ -238,6 +238,7 @@ int RunEval(const Args& args) {
     if (key == "neighbours") options->neighbours = static_cast<int>(v);
     else if (key == "proximity_weight") options->proximity_weight = v;
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;
+    else if (key == "training_frames") options->training_frames = static_cast<int>(v);
     else if (key == "ridge") options->ridge = v;
     else if (key == "ridge_noise_mm") options->ridge_noise_mm = v;
     else if (key == "offset_decay_frames") options->offset_decay_frames = v;

@@ -696,6 +696,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o.short_gap_fit_frames = -1;
   EXPECT_NE(o.Validate().message().find("short_gap_fit_frames"), std::string::npos);
   o = SessionOptions();
+  o.training_frames = 7;
+  EXPECT_NE(o.Validate().message().find("training_frames"), std::string::npos);
+  o = SessionOptions();
   o.proximity_weight = -0.1;
   EXPECT_NE(o.Validate().message().find("proximity_weight"), std::string::npos);
   o = SessionOptions();
