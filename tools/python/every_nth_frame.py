@@ -27,8 +27,12 @@ def main(argv):
     if n < 1:
         sys.stderr.write("every_nth_frame.py: N must be an integer >= 1\n")
         return 2
-    with open(src, encoding="utf-8") as f:
-        lines = f.read().splitlines()
+    try:
+        with open(src, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        sys.stderr.write("every_nth_frame.py: cannot read %s as text: %s\n" % (src, e))
+        return 1
     if len(lines) < 3:
         sys.stderr.write("every_nth_frame.py: %s has fewer than 2 frames\n" % src)
         return 1
@@ -36,8 +40,15 @@ def main(argv):
     if not header.startswith("frame,time,"):
         sys.stderr.write("every_nth_frame.py: %s is not a mend CSV (header %r)\n" % (src, header[:40]))
         return 1
-    t0 = float(rows[0].split(",", 2)[1])
-    t1 = float(rows[1].split(",", 2)[1])
+    try:
+        t0 = float(rows[0].split(",", 2)[1])
+        t1 = float(rows[1].split(",", 2)[1])
+    except (IndexError, ValueError):
+        sys.stderr.write("every_nth_frame.py: %s: no time in the second column\n" % src)
+        return 1
+    if not t1 > t0:
+        sys.stderr.write("every_nth_frame.py: %s: times do not increase\n" % src)
+        return 1
     period = (t1 - t0) * n
     out = [header]
     for k, row in enumerate(rows[::n]):
