@@ -20,17 +20,8 @@ using mend::testing::RunTool;
 using mend::testing::ToolRun;
 
 ToolRun RunPython(const std::string& args) {
-  ToolRun r;
-  const std::string command = "/usr/bin/python3 " + std::string(MEND_SOURCE_DIR) +
-                              "/tools/python/every_nth_frame.py " + args + " 2>&1";
-  FILE* p = ::popen(command.c_str(), "r");
-  if (!p) return r;
-  char buffer[4096];
-  size_t n;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), p)) > 0) r.out.append(buffer, n);
-  const int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+  return mend::testing::RunCommand("/usr/bin/python3 " + std::string(MEND_SOURCE_DIR) +
+                                   "/tools/python/every_nth_frame.py " + args);
 }
 
 TEST(EveryNthFrame, KeepsEverySecondFrameAtHalfTheRate) {

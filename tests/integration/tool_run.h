@@ -17,10 +17,10 @@ struct ToolRun {
   std::string out;
 };
 
-// `args` is appended to the tool's path as one shell command line.
-inline ToolRun RunTool(const std::string& args) {
+// Runs one shell command line, stderr merged into stdout.
+inline ToolRun RunCommand(const std::string& command_line) {
   ToolRun r;
-  const std::string command = std::string(MEND_TOOL_PATH) + " " + args + " 2>&1";
+  const std::string command = command_line + " 2>&1";
   FILE* p = ::popen(command.c_str(), "r");
   if (!p) return r;
   char buffer[4096];
@@ -30,6 +30,9 @@ inline ToolRun RunTool(const std::string& args) {
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
 }
+
+// `args` is appended to the tool's path as one shell command line.
+inline ToolRun RunTool(const std::string& args) { return RunCommand(std::string(MEND_TOOL_PATH) + " " + args); }
 
 inline void ExpectHas(const std::string& out, const std::string& needle) {
   EXPECT_NE(out.find(needle), std::string::npos) << "missing " << needle << " in\n" << out;
