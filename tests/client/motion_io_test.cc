@@ -46,7 +46,7 @@ TEST(MotionIo, SharedRecordingsHaveTheDocumentedFacts) {
     const streaming::Motion m = MustRead(SharedData("85_02.c3d"));
     EXPECT_EQ(m.frame_count(), 810);
     EXPECT_EQ(m.rate_hz, 120.0);
-    EXPECT_EQ(m.marker_count(), 41);
+    ASSERT_EQ(m.marker_count(), 41);  // labels[0] below
     EXPECT_EQ(m.labels[0], "Male:LFWT");
     EXPECT_EQ(streaming::ComputeGapReport(m.observed).gap_count, 0);
   }

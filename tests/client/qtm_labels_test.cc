@@ -176,6 +176,7 @@ TEST(QtmLabels, ErrorsCarryTheLineNumber) {
 TEST(QtmLabels, EveryTruncationOfTheRealFileIsAnErrorNotACrash) {
   const std::string full = ReadAll(SharedData("03_rolling_labels.xml"));
   const size_t end_of_root = full.rfind("</QTM_Label_List_Ver_1.00>");
+  ASSERT_NE(end_of_root, std::string::npos) << "no label list read (../shared/data missing?)";
   for (size_t n = 0; n < end_of_root; n += 13) {
     auto list = ReadQtmLabelsFromString(full.substr(0, n), "cut.xml");
     EXPECT_FALSE(list.ok()) << n;
