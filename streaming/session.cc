@@ -1013,7 +1013,6 @@ class SessionImpl final : public Session {
       const int span = FitSpan(s, back);
       if (span > 0) ++counters_.short_gap_fits;
       LocalModel lm = FitLocal(m, nb, s, span);
-      lm.quick = false;  // the span chosen for the gap, not for want of budget
       if (!lm.valid) continue;
       tr.ahead = std::move(lm);
       tr.ahead_at = s;
@@ -1032,11 +1031,10 @@ class SessionImpl final : public Session {
   }
 
   // Fits the local model of m on the window, weighting frames near t.
-  // span > 0: a quick fit, on the frames within `span` of t only (see
-  // SessionOptions::quick_fit_frames).
+  // span > 0: on the frames within `span` of t only (a quick fit, or a short
+  // gap's; the caller marks which, LocalModel::quick).
   LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
     LocalModel lm;
-    lm.quick = span > 0;
     lm.neighbours = neighbours;
     if (neighbours.size() < 3) return lm;
     // The neighbours' shape at t (their pairwise distances), to weigh
@@ -1515,7 +1513,7 @@ class SessionImpl final : public Session {
             ++counters_.local_fits;
             candidate = FitLocal(m, nb, t);
           }
-          if (full_budget) candidate.quick = false;  // a short gap's span, not for want of budget
+          candidate.quick = !full_budget;  // a short gap's span is not for want of budget
           if (candidate.valid) {
             choice = Predictor::kLocal;
             tr.failed_at = -1;
