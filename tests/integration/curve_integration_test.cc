@@ -364,7 +364,7 @@ TEST(MenddCurve, MendReplayAndRecordWithKeyFilesThroughACurveDaemon) {
   record.insert(record.end(), alice.begin(), alice.end());
   auto recorder = Process::Spawn(record, dir + "/record.out", dir + "/record.err");
   ASSERT_TRUE(recorder.ok());
-  std::this_thread::sleep_for(3s);  // the recorder subscribes (a SUB cannot tell when)
+  std::this_thread::sleep_for(kSubscriptionSettle);  // the recorder subscribes
   std::vector<std::string> replay = {"replay", BundledRecording(), "--to", daemon->ingest(),
                                      "--stream", "tool", "--speed", "0"};
   replay.insert(replay.end(), alice.begin(), alice.end());

@@ -97,10 +97,7 @@ TEST(MenddIntegration, MendReplayAndRecordThroughTheDaemon) {
                                   "tool", "--out", out, "--states", states, "--timeout-ms", "60000"},
                                  dir + "/record.out", dir + "/record.err");
   ASSERT_TRUE(recorder.ok());
-  // The recorder subscribes. A SUB socket cannot tell when its subscription
-  // has reached mendd; 3 s covers a loaded machine's exec, connect and
-  // handshake (a replay at full speed is over in milliseconds).
-  std::this_thread::sleep_for(3s);
+  std::this_thread::sleep_for(kSubscriptionSettle);  // the recorder subscribes
   std::string replay_out;
   auto replay = RunMend({"replay", BundledRecording(), "--to", daemon->ingest(), "--stream", "tool",
                          "--speed", "0"},
@@ -341,7 +338,7 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
                                   "fill", "--out", recorded_path, "--timeout-ms", "60000"},
                                  dir + "/record.out", dir + "/record.err");
   ASSERT_TRUE(recorder.ok());
-  std::this_thread::sleep_for(3s);  // the recorder subscribes (see MendReplayAndRecordThroughTheDaemon)
+  std::this_thread::sleep_for(kSubscriptionSettle);  // the recorder subscribes
   std::string out;
   auto replay = RunMend({"replay", in, "--to", daemon->ingest(), "--stream", "fill", "--speed", "1"}, &out);
   ASSERT_TRUE(replay.ok());
@@ -442,7 +439,7 @@ TEST(MenddIntegration, PythonSubscriberReadsARealStream) {
     std::this_thread::sleep_for(50ms);
   ASSERT_NE(ReadFile(lines_path).find("\"ready\""), std::string::npos) << ReadFile(dir + "/python.err");
   StreamCollector collector(daemon->publish(), "py");
-  std::this_thread::sleep_for(3s);  // both subscriptions reach mendd (a SUB cannot tell when)
+  std::this_thread::sleep_for(kSubscriptionSettle);  // both subscriptions reach mendd
   auto motion = LoadForStreaming(BundledRecording());
   ASSERT_TRUE(motion.ok());
   SendRecording(daemon->ingest(), "py", *motion, 1);

@@ -68,6 +68,12 @@ Result<int> RunMend(const std::vector<std::string>& args, std::string* out = nul
 
 // A fresh temporary directory for one test.
 std::string TempDir(const std::string& name);
+
+// How long a test gives a subscriber process (mend record, the Python
+// subscriber) to subscribe before it sends: a SUB socket cannot tell when its
+// subscription has reached mendd, and a loaded machine's exec, connect and
+// handshake take far more than the milliseconds a full-speed replay lasts.
+constexpr std::chrono::seconds kSubscriptionSettle{3};
 std::string ReadFile(const std::string& path);
 
 // The shared recordings (`../shared/data`), read and with unlabelled channels
