@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""Keep every N-th frame of a mend CSV recording: the same motion at rate / N.
+"""Keep every N-th frame of a mend CSV recording: the same motion at rate / N;
+with --reverse, in reverse order (the same poses, played backwards).
 
 How the README's lower-rate accuracy figures were made, from a complete
 recording (no gaps; `mend fill` passes observed values through bit for bit):
@@ -7,6 +8,12 @@ recording (no gaps; `mend fill` passes observed values through bit for bit):
   mend fill ../shared/data/HDM_mm_01-02_03_120.c3d hdm.csv --method stream
   python3 tools/python/every_nth_frame.py hdm.csv hdm60.csv 2
   mend eval hdm60.csv --protocol all --seeds 3 --method stream,pca --lookahead-ms 250
+
+A recording played backwards is a motion the engine's defaults were not chosen
+on: a causal engine predicts from the other side of every pose (the README's
+reversed figures):
+
+  python3 tools/python/every_nth_frame.py hdm.csv hdm_reversed.csv 1 --reverse
 
 The CSV layout is mend's own (client/csv.h): a header row, then one row per
 frame whose first two columns are the 1-based frame number and the time in
@@ -16,8 +23,9 @@ import sys
 
 
 def main(argv):
-    if len(argv) != 4:
-        sys.stderr.write("usage: every_nth_frame.py IN.csv OUT.csv N\n")
+    reverse = "--reverse" in argv[4:]
+    if len(argv) != (5 if reverse else 4):
+        sys.stderr.write("usage: every_nth_frame.py IN.csv OUT.csv N [--reverse]\n")
         return 2
     src, dst, n_text = argv[1], argv[2], argv[3]
     try:
@@ -51,7 +59,7 @@ def main(argv):
         return 1
     period = (t1 - t0) * n
     out = [header]
-    for k, row in enumerate(rows[::n]):
+    for k, row in enumerate(rows[::-n] if reverse else rows[::n]):
         fields = row.split(",")
         fields[0] = str(k + 1)
         fields[1] = repr(t0 + k * period)
