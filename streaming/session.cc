@@ -1570,7 +1570,7 @@ class SessionImpl final : public Session {
           const int64_t h = back - (t - 1);
           tr.model_miss = Backtest(choice, lm, m, t, h);
           std::vector<int> probe_markers =
-              choice == Predictor::kLocal ? lm.neighbours : NearestKnown(m, t - 1, in.observed);
+              choice == Predictor::kLocal ? lm.neighbours : NearestKnown(m, t - 1, in.observed, opt_.neighbours);
           tr.plain_miss = std::max(Backtest(Predictor::kNone, lm, m, t, h), PlainMissNow(probe_markers, t, back));
           tr.decided_back = back;
         }
@@ -1650,8 +1650,9 @@ class SessionImpl final : public Session {
     slot->error_mm(m) = static_cast<float>(err);
   }
 
-  // Markers nearest to m in frame n (published values), usable for carrying m.
-  std::vector<int> NearestKnown(int m, int64_t n, const std::vector<uint8_t>& also) const {
+  // The `count` markers nearest to m in frame n (published values), known
+  // there and in `also`.
+  std::vector<int> NearestKnown(int m, int64_t n, const std::vector<uint8_t>& also, int count) const {
     const VectorXd* pos;
     std::vector<uint8_t> use;
     FrameView(n, &pos, &use);
@@ -1659,7 +1660,7 @@ class SessionImpl final : public Session {
     const Vector3d pm = Point(*pos, m);
     for (int k = 0; k < markers_; ++k)
       if (k != m && use[k] && also[k]) d.push_back({(Point(*pos, k) - pm).squaredNorm(), k});
-    const size_t keep = std::min<size_t>(d.size(), static_cast<size_t>(opt_.neighbours));
+    const size_t keep = std::min<size_t>(d.size(), static_cast<size_t>(count));
     std::partial_sort(d.begin(), d.begin() + keep, d.end());
     std::vector<int> out;
     for (size_t i = 0; i < keep; ++i) out.push_back(d[i].second);
@@ -1667,14 +1668,14 @@ class SessionImpl final : public Session {
   }
 
   // m's value at `from` carried to frame `to` with the rigid motion of its
-  // nearest markers known in both frames (translation only with fewer than 3;
-  // held with none).
+  // carry_neighbours nearest markers known in both frames (translation only
+  // with fewer than 3; held with none).
   Vector3d CarryRigidly(int m, int64_t from, int64_t to) const {
     const VectorXd *pf, *pt;
     std::vector<uint8_t> uf, ut;
     FrameView(from, &pf, &uf);
     FrameView(to, &pt, &ut);
-    std::vector<int> nb = NearestKnown(m, from, ut);
+    std::vector<int> nb = NearestKnown(m, from, ut, opt_.carry_neighbours);
     const Vector3d last = Point(*pf, m);
     if (nb.empty()) return last;
     Eigen::Matrix3Xd a(3, nb.size()), b(3, nb.size());
@@ -1778,6 +1779,7 @@ Status SessionOptions::Validate() const {
   if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");
   if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
+  if (carry_neighbours < 1) return bad("carry_neighbours", "must be >= 1");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");

@@ -91,6 +91,15 @@ struct SessionOptions {
   // Local model: neighbours per missing marker, and the temporal weight scale
   // (frames; training frames at distance d from t weigh exp(-d / scale)).
   int neighbours = 6;
+  // A marker with no model (none fitted yet, or none that can be: see
+  // FillMarker), or one not yet seen whose first observation the lookahead
+  // holds, is carried with the rigid motion of this many of its nearest
+  // visible markers. Three points fix a rigid motion; the nearest few are the
+  // likeliest to sit on the marker's own segment, and every one more from the
+  // next segment drags it along that segment's motion across the joint
+  // (measured on 7 recordings, 3 of them unseen variants, 3 to 6 markers:
+  // README, Accuracy).
+  int carry_neighbours = 4;
   // A marker's candidate neighbours are ranked by the standard deviation of
   // their distance to it plus proximity_weight times their mean distance (mm
   // per mm): 0.25 mm per 100 mm, at the noise level of two markers on one

@@ -224,6 +224,57 @@ TEST(Session, ShortGapsSeenEndToEndFitOnTheFramesNearThem) {
   EXPECT_LT(MaxError(truth, full->motion, 5, 300, 310), 1.0);
 }
 
+// A marker with no model is carried with the rigid motion of its
+// carry_neighbours nearest markers. Here its own segment (markers 1-3, within
+// 40 mm of it) stands still while the next segment (markers 4-9, 100-160 mm
+// away) swings about a joint at the origin: carried with its 3 nearest it
+// stays put; with 6, half of them on the swinging segment, it is dragged
+// along (the default, 4, takes one marker of the next segment: what that
+// costs depends on the motion; README, Accuracy). Both carries are checked:
+// within a gap before any model exists, and back from the lookahead's first
+// sight of a marker not seen yet.
+TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
+  Motion truth;
+  truth.rate_hz = 120.0;
+  truth.labels.resize(10);
+  for (int m = 0; m < 10; ++m) truth.labels[m] = "M" + std::to_string(m);
+  truth.Resize(120, 10);
+  const Eigen::Vector3d own[4] = {{0, 0, 0}, {30, 0, 0}, {0, 30, 10}, {10, 10, 35}};
+  for (int f = 0; f < 120; ++f) {
+    const Eigen::Matrix3d swing =
+        Eigen::AngleAxisd(3.0 * f / truth.rate_hz, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    for (int k = 0; k < 10; ++k) {
+      const Eigen::Vector3d p = k < 4 ? own[k]
+                                      : Eigen::Vector3d(swing * Eigen::Vector3d(100.0 + 10 * k, 5.0 * k, 20.0));
+      truth.position_mm.block<1, 3>(f, 3 * k) = p.transpose();
+      truth.observed(f, k) = true;
+    }
+  }
+  Motion input = truth;
+  for (int f = 5; f < 25; ++f) input.observed(f, 0) = false;  // a gap before the first model
+  SessionOptions o = Options(0);
+  ASSERT_EQ(o.carry_neighbours, 4);
+  auto error_with = [&](const Motion& in, int carry, int from, int to) {
+    o.carry_neighbours = carry;
+    auto filled = FillByStreaming(in, o);
+    EXPECT_TRUE(filled.ok()) << filled.status().ToString();
+    if (!filled.ok()) return 1e9;
+    EXPECT_EQ(filled->counters.local_fills, 0u);
+    EXPECT_GT(filled->counters.hold_fills, 0u);
+    return MaxError(truth, filled->motion, 0, from, to);
+  };
+  EXPECT_LT(error_with(input, 3, 5, 25), 1e-6);
+  EXPECT_GT(error_with(input, 6, 5, 25), 5.0);
+
+  Motion unseen = truth;  // first seen at frame 40; the lookahead (30) sees it from frame 10
+  for (int f = 0; f < 40; ++f) unseen.observed(f, 0) = false;
+  o = Options(30);
+  EXPECT_LT(error_with(unseen, 3, 10, 40), 1e-6);
+  EXPECT_GT(error_with(unseen, 6, 10, 40), 5.0);
+  o.carry_neighbours = 0;
+  EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
+}
+
 TEST(Session, MarkerNeverSeenIsUnrecoverableAndZero) {
   Motion motion = RigidBodies(100, 2, 120.0, 6);
   for (int f = 0; f < 50; ++f) motion.observed(f, 3) = false;
