@@ -97,8 +97,8 @@ struct SessionOptions {
   // visible markers. Three points fix a rigid motion; the nearest few are the
   // likeliest to sit on the marker's own segment, and every one more from the
   // next segment drags it along that segment's motion across the joint
-  // (measured on 7 recordings, 3 of them unseen variants, 3 to 6 markers:
-  // README, Accuracy).
+  // (3 to 6 markers measured on the 3 shared recordings, and on the two
+  // complete ones also played backwards and at 60 Hz: README, Accuracy).
   int carry_neighbours = 4;
   // A marker's candidate neighbours are ranked by the standard deviation of
   // their distance to it plus proximity_weight times their mean distance (mm
