@@ -1397,13 +1397,39 @@ class SessionImpl final : public Session {
   // step), so the fill meets both sides without a jump. False if p cannot
   // predict at t-1, t or back.
   bool BridgeWith(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t back, Vector3d* value) const {
-    Vector3d r0, r0m, r1, r1p, pt;
+    Vector3d r0, r1, pt;
     if (!ResidualAt(p, lm, m, t - 1, &r0) || !ResidualAt(p, lm, m, back, &r1) || !PredictAt(p, lm, m, t, &pt))
       return false;
     const double h = double(back - (t - 1));
-    const Vector3d v0 = ResidualAt(p, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d((r1 - r0) / h);
-    const Vector3d v1 = ResidualAt(p, lm, m, back + 1, &r1p) ? Vector3d(r1p - r1) : Vector3d((r1 - r0) / h);
+    Vector3d v0, v1;
+    if (!EndStep(p, lm, m, t - 1, -1, &v0)) v0 = (r1 - r0) / h;
+    if (!EndStep(p, lm, m, back, +1, &v1)) v1 = (r1 - r0) / h;
     *value = pt + InterpolateResidual(p, r0, v0, r1, v1, h, 1.0);
+    return true;
+  }
+
+  // The residual's step per frame at frame `end` of a bridge, from the frames
+  // known beyond it (dir -1: end, end-1, ...; +1: end, end+1, ...): the slope
+  // at `end` of the least-squares quadratic through bridge_step_frames of them
+  // (4: second-order accurate, with a noise gain of 1.57, near the 1.41 of the
+  // one-frame difference; 3, the exact quadratic, amplifies noise by 2.55).
+  // Fewer frames known: the one-frame difference; none: false.
+  bool EndStep(Predictor p, const LocalModel& lm, int m, int64_t end, int dir, Vector3d* step) const {
+    // Slope weights of the least-squares quadratic through frames 0, 1, ...
+    // away from `end` (row n - 2 for n frames).
+    static constexpr double kWeights[4][5] = {{1.0, -1.0, 0, 0, 0},
+                                              {1.5, -2.0, 0.5, 0, 0},
+                                              {21.0 / 20, -13.0 / 20, -17.0 / 20, 9.0 / 20, 0},
+                                              {27.0 / 35, -13.0 / 70, -4.0 / 7, -27.0 / 70, 13.0 / 35}};
+    Vector3d r[5];
+    int known = 0;
+    while (known < opt_.bridge_step_frames && ResidualAt(p, lm, m, end + dir * known, &r[known])) ++known;
+    if (known < 2) return false;
+    const int n = known == opt_.bridge_step_frames ? known : 2;
+    const double* w = kWeights[n - 2];
+    Vector3d s = w[0] * r[0];
+    for (int k = 1; k < n; ++k) s += w[k] * r[k];
+    *step = dir < 0 ? s : Vector3d(-s);
     return true;
   }
 
@@ -1780,6 +1806,7 @@ Status SessionOptions::Validate() const {
   if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
   if (carry_neighbours < 1) return bad("carry_neighbours", "must be >= 1");
+  if (bridge_step_frames < 2 || bridge_step_frames > 5) return bad("bridge_step_frames", "must be in [2, 5]");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");

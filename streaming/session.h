@@ -188,6 +188,15 @@ struct SessionOptions {
   // 1/8 s at 120 Hz: above the 1-10 frame runs of flicker. 0 = never Hermite
   // for a model's residual (plain interpolation always is).
   double bridge_hermite_frames = 15.0;
+  // The step per frame a bridge matches at each end (the Hermite's end
+  // slopes, of the marker or of its model's residual) is the slope of the
+  // least-squares quadratic through this many known frames from that end
+  // outwards (its published values before the gap, its observations after).
+  // 2 = the one-frame difference (the output before, to the byte). 4: second
+  // order, so a marker that is accelerating where it vanishes is not bridged
+  // along its chord, at nearly the one-frame difference's noise (measured on
+  // flicker: 85_02 1.12 -> 0.83 mm, below the cubic spline; README, Accuracy).
+  int bridge_step_frames = 4;
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

@@ -244,6 +244,7 @@ int RunEval(const Args& args) {
     else if (key == "ridge_noise_mm") options->ridge_noise_mm = v;
     else if (key == "offset_decay_frames") options->offset_decay_frames = v;
     else if (key == "bridge_hermite_frames") options->bridge_hermite_frames = v;
+    else if (key == "bridge_step_frames") options->bridge_step_frames = static_cast<int>(v);
     else if (key == "max_fits_per_frame") options->max_fits_per_frame = static_cast<int>(v);
     else if (key == "max_refits_per_frame") options->max_refits_per_frame = static_cast<int>(v);
     else if (key == "max_quick_fits_per_frame") options->max_quick_fits_per_frame = static_cast<int>(v);

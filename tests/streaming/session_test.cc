@@ -275,6 +275,42 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
   EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
 }
 
+// A bridge matches the marker's step per frame at both ends of a gap. Taken
+// from the least-squares quadratic through 4 frames (the default), the step
+// of a marker under constant acceleration is exact, and so is the bridge (a
+// cubic Hermite with the true end slopes reproduces a parabola); the
+// one-frame difference (bridge_step_frames = 2) is half a frame late at each
+// end and bends the bridge off by more than 0.3 mm here.
+TEST(Session, BridgeOfAnAcceleratingMarkerMatchesItsTrueStepAtBothEnds) {
+  Motion truth;
+  truth.rate_hz = 120.0;
+  truth.labels = {"falling", "a", "b", "c"};
+  truth.Resize(300, 4);
+  for (int f = 0; f < 300; ++f) {
+    const double time = f / truth.rate_hz;
+    truth.position_mm.block<1, 3>(f, 0) = Eigen::RowVector3d(0.5 * 10000.0 * time * time, 100.0, 1000.0);
+    truth.position_mm.block<1, 3>(f, 3) = Eigen::RowVector3d(0.0, 0.0, 1000.0);
+    truth.position_mm.block<1, 3>(f, 6) = Eigen::RowVector3d(200.0, 0.0, 1000.0);
+    truth.position_mm.block<1, 3>(f, 9) = Eigen::RowVector3d(0.0, 200.0, 1100.0);
+    for (int m = 0; m < 4; ++m) truth.observed(f, m) = true;
+  }
+  Motion input = truth;
+  for (int f = 100; f < 110; ++f) input.observed(f, 0) = false;
+  SessionOptions o = Options(30);
+  o.method = SessionMethod::kHold;  // plain interpolation only: no model in the way
+  ASSERT_EQ(o.bridge_step_frames, 4);
+  auto four = FillByStreaming(input, o);
+  ASSERT_TRUE(four.ok()) << four.status().ToString();
+  EXPECT_EQ(four->states[105][0], MarkerState::kFilled);
+  EXPECT_LT(MaxError(truth, four->motion, 0, 100, 110), 1e-6);
+  o.bridge_step_frames = 2;
+  auto two = FillByStreaming(input, o);
+  ASSERT_TRUE(two.ok()) << two.status().ToString();
+  EXPECT_GT(MaxError(truth, two->motion, 0, 100, 110), 0.3);
+  o.bridge_step_frames = 6;
+  EXPECT_NE(o.Validate().message().find("bridge_step_frames"), std::string::npos);
+}
+
 TEST(Session, MarkerNeverSeenIsUnrecoverableAndZero) {
   Motion motion = RigidBodies(100, 2, 120.0, 6);
   for (int f = 0; f < 50; ++f) motion.observed(f, 3) = false;
