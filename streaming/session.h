@@ -40,8 +40,9 @@
 //      over a span longer than bridge_hermite_frames as the mean of an
 //      Ornstein-Uhlenbeck process pinned at both ends (time constant
 //      offset_decay_frames), over the last bridge_hermite_frames by a cubic
-//      Hermite that also matches the step at g. A change of model mid-gap
-//      re-anchors the offset, so the output never jumps.
+//      Hermite that also matches the step at g (bridge_step_frames). A
+//      change of model mid-gap re-anchors the offset, so the output never
+//      jumps.
 //   4. Error estimate. A predicted marker's is the local model's fit residual
 //      times the square root of its leverage at the frame (how far the
 //      neighbours' configuration lies from those it was fitted on; the
