@@ -17,6 +17,13 @@ option(MEND_BUILD_BENCHMARKS "Build Google Benchmark targets" ON)
 option(MEND_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 
 add_compile_options(-Wall -Wextra)
+# GCC 12 at -O3 (the Release build of the README's demo) reports -Wrestrict
+# inside libstdc++'s own std::string code for concatenations such as
+# "x" + s: a false positive, and every -Wrestrict this tree produced was one.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+   AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-restrict)
+endif()
 if(MEND_WERROR)
   add_compile_options(-Werror)
 endif()
