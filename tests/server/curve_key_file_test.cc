@@ -96,8 +96,7 @@ TEST_F(CurveKeyFileTest, AllowlistFileWithCommentsAndLabels) {
 }
 
 TEST_F(CurveKeyFileTest, KeyStartingWithHashIsAKeyNotAComment) {
-  std::string key = NewPair().public_key;
-  key[0] = '#';  // not "#" + substr(1): GCC 12 at -O3 warns (-Wrestrict) on that concatenation
+  const std::string key = "#" + NewPair().public_key.substr(1);
   ASSERT_TRUE(IsZ85Key(key));
   auto keys = LoadCurvePublicKeys(Write("hash.txt", key + "\n", 0644), "curve-clients");
   ASSERT_TRUE(keys.ok()) << keys.status().ToString();
