@@ -530,6 +530,75 @@ double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
   return std::isfinite(r) ? r : 1.0;
 }
 
+// Nested model fusion (SessionOptions::nested_models). The local model on
+// all K neighbours and the models on its first K-1, ..., K-s+1 neighbours
+// (each with the normal term of the first three) are fused into one, by
+// inverse-variance weights: a model's variance at the frame it fills is its
+// weighted training residual's mean square times its leverage there (at
+// least 1; LocalLeverage). Each nested model is the full one's normal
+// equations restricted to its columns, ridge and rigid prior included. With
+// the columns ordered (n2 - n1, n3 - n1, nu, n4 - n1, ...), every nested
+// system is a leading block of the full one, so one Cholesky factor serves
+// them all: a nested model costs two triangular solves and its leverage a
+// third, with no pass over the window. The fused coefficients are one affine
+// model of the same design: model averaging in the spirit of the survey's
+// partitioned models (Sec. 6.5, Eqs. 24-25) on the scale of one marker. The
+// larger models fit the poses the window saw more closely; the smaller ones
+// extrapolate less wildly to poses it did not see (fewer coefficients for
+// the neighbours across a joint), and their leverage says which is which
+// frame by frame. `full` is the full model's coefficients and
+// `full_inverse` its (G + ridge)^-1, `gr` and `rhs` its ridged system, `g`,
+// `h`, `yy`, `wsum` its unridged sums, `now` its design at the frame it
+// fills.
+LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const LocalNormalMatrix& full_inverse,
+                                   const LocalNormalMatrix& g, const LocalNormalMatrix& gr,
+                                   const LocalNormalVector& h, const LocalNormalVector& rhs, double yy, double wsum,
+                                   const LocalDesignMatrix& now) {
+  const int params = static_cast<int>(full.size());
+  auto residual = [&](const LocalNormalVector& c) {
+    return std::max(0.0, yy - 2.0 * c.dot(h) + c.dot(g * c)) / wsum;
+  };
+  auto finite_or_one = [](double x) { return std::isfinite(x) ? x : 1.0; };
+  const double full_leverage = finite_or_one((now * full_inverse * now.transpose()).trace() * wsum / params);
+  double w_sum = 1.0 / (residual(full) * std::max(1.0, full_leverage) + 1e-9);
+  LocalNormalVector fused = w_sum * full;
+  // Column order with the normal term third: nested systems are leading blocks.
+  int order[kMaxLocalParams];
+  order[0] = 0;
+  order[1] = 1;
+  order[2] = params - 1;
+  for (int i = 3; i < params; ++i) order[i] = i - 1;
+  LocalNormalMatrix gp(params, params);
+  LocalNormalVector rp(params);
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> ap(params, 3);
+  for (int r = 0; r < params; ++r) {
+    rp(r) = rhs(order[r]);
+    ap.row(r) = now.col(order[r]).transpose();
+    for (int c = 0; c < params; ++c) gp(r, c) = gr(order[r], order[c]);
+  }
+  const Eigen::LLT<LocalNormalMatrix> llt(gp);
+  if (llt.info() != Eigen::Success) return full;
+  const LocalNormalMatrix& l = llt.matrixLLT();  // L in the lower triangle
+  for (int j = 1; j < models; ++j) {
+    const int n = params - j;  // neighbours 1 .. n, and the normal term
+    if (n < 3) break;
+    const auto ln = l.topLeftCorner(n, n).triangularView<Eigen::Lower>();
+    LocalNormalVector cs = rp.head(n);
+    ln.solveInPlace(cs);
+    ln.adjoint().solveInPlace(cs);
+    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> z = ap.topRows(n);
+    ln.solveInPlace(z);  // trace(A G_n^-1 A') = |L_n^-1 A'|^2
+    if (!cs.allFinite()) continue;
+    LocalNormalVector c = LocalNormalVector::Zero(params);
+    for (int i = 0; i < n; ++i) c(order[i]) = cs(i);
+    const double leverage = finite_or_one(z.squaredNorm() * wsum / n);
+    const double w = 1.0 / (residual(c) * std::max(1.0, leverage) + 1e-9);
+    fused += w * c;
+    w_sum += w;
+  }
+  return fused / w_sum;
+}
+
 enum class Predictor { kNone, kLocal, kGlobal, kHold };
 
 struct Track {
@@ -1175,9 +1244,22 @@ class SessionImpl final : public Session {
         }
       }
     }
-    lm.coef = ldlt.solve(h + ridge * prior);
+    const LocalNormalVector rhs = h + ridge * prior;
+    lm.coef = ldlt.solve(rhs);
     if (!lm.coef.allFinite()) return lm;
-    lm.leverage_form = ldlt.solve(LocalNormalMatrix::Identity(params, params)) * (wsum / params);
+    const LocalNormalMatrix inverse = ldlt.solve(LocalNormalMatrix::Identity(params, params));
+    lm.leverage_form = inverse * (wsum / params);
+    if (opt_.nested_models > 1 && k > 3) {
+      const double* pts[kMaxLocalParams];
+      for (int i = 0; i < k; ++i) pts[i] = now->data() + 3 * neighbours[i];
+      LocalDesignMatrix a_now;
+      Vector3d origin;
+      if (LocalDesignOf(k, pts, &a_now, &origin)) {
+        const LocalNormalVector fused =
+            FuseNestedModels(opt_.nested_models, lm.coef, inverse, g, gr, h, rhs, yy, wsum, a_now);
+        if (fused.allFinite()) lm.coef = fused;
+      }
+    }
     // Weighted residual sum of squares from the normal equations:
     // sum w |y - A c|^2 = sum w |y|^2 - 2 c'h + c'G c (G without the ridge).
     const double res = std::max(0.0, yy - 2.0 * lm.coef.dot(h) + lm.coef.dot(g * lm.coef));
@@ -1806,6 +1888,7 @@ Status SessionOptions::Validate() const {
   if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
   if (carry_neighbours < 1) return bad("carry_neighbours", "must be >= 1");
+  if (nested_models < 1) return bad("nested_models", "must be >= 1");
   if (bridge_step_frames < 2 || bridge_step_frames > 5) return bad("bridge_step_frames", "must be in [2, 5]");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");

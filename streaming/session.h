@@ -14,7 +14,9 @@
 //      seen (temporal weights centred on t), with a ridge of the size of
 //      measurement noise pulling towards the rigid model on the first three
 //      neighbours (so a window that saw the body only standing still yields
-//      that rigid model, not one fitted to noise). The model is invariant to
+//      that rigid model, not one fitted to noise), and fused with the same
+//      model on its first K-1, K-2, ... neighbours by inverse-variance
+//      weights (nested_models). The model is invariant to
 //      any rigid motion of the body, so it needs no global alignment, and is
 //      exact for markers on one rigid segment (the bone-length prior of survey
 //      Sec. 4.1 holds by construction); it is the distance-weighted locality
@@ -85,13 +87,28 @@ struct SessionOptions {
   // Frames held back before a frame is published. 0 = causal.
   int lookahead_frames = 0;
   // Frames of history the models learn from. Default: 10 s at 120 Hz. A
-  // local fit reads the 241 frames around the frame it fills in full and, in a
-  // window longer than 480 frames, samples about 240 of the rest.
+  // local fit reads the 201 frames around the frame it fills in full and, in a
+  // window longer than 400 frames, samples about 200 of the rest.
   int window_frames = 1200;
   SessionMethod method = SessionMethod::kLocal;
   // Local model: neighbours per missing marker, and the temporal weight scale
   // (frames; training frames at distance d from t weigh exp(-d / scale)).
-  int neighbours = 6;
+  int neighbours = 7;
+  // The local model is the fusion of nested_models nested models: on all
+  // `neighbours`, and on the first neighbours - 1, ..., neighbours -
+  // nested_models + 1 of them, by inverse-variance weights (each model's
+  // training residual times its leverage at the frame it fills: see
+  // session.cc, FuseNestedModels). More neighbours fit the poses the window
+  // saw more closely, fewer extrapolate less wildly to the ones it did not;
+  // the fusion keeps each where it is better. It costs a few solves of at
+  // most neighbours - 1 unknowns per fit, no pass over the window. At least
+  // 1 (the model on all neighbours alone); a nested model keeps at least 3
+  // neighbours, so at most neighbours - 2 are fused whatever the setting
+  // (`nested_models=1,neighbours=6,training_frames=240` gives the output
+  // before, to the byte; measured on the 3 shared recordings, the two complete ones played
+  // backwards, at 60 Hz and with every second marker left out: README,
+  // Accuracy).
+  int nested_models = 4;
   // A marker with no model (none fitted yet, or none that can be: see
   // FillMarker), or one not yet seen whose first observation the lookahead
   // holds, is carried with the rigid motion of this many of its nearest
@@ -115,7 +132,7 @@ struct SessionOptions {
   // A local fit's training frames, at most (this bounds its cost): the
   // frames within training_frames / 2 of the frame it fills are read in full,
   // the rest of the window is sampled, and the best weighted are kept.
-  int training_frames = 240;
+  int training_frames = 200;
   // Pose similarity: a training frame whose neighbour shape differs from the
   // current one by d (RMS of pairwise distance changes, mm) weighs
   // exp(-d^2 / (2 b q)), q the lower quartile of d^2 over the window; 0 = off.

@@ -275,6 +275,67 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
   EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
 }
 
+// The local model is fused with the models on fewer of its neighbours
+// (nested_models), by each model's residual times its leverage at the frame
+// it fills. Here marker 0 sits on a rigid segment (markers 1-3) but slides by
+// up to 8 mm with the angle of the next segment's joint, steeply within
+// 0.2 rad and hardly beyond (skin over a joint). The window sees the joint
+// within 0.2 rad. The model on all 5 neighbours (the segment and two markers
+// across the joint) follows the slide there; where the gap takes the joint
+// to 1.4 rad it extrapolates the slide along the swinging markers, and its
+// leverage says so: the fusion leans on the model of the segment alone and
+// misses by about a third less. Where the gap keeps the joint within what
+// the window saw, the smaller models' weight costs the fusion under 1 mm
+// (the trade the README measures on recordings).
+TEST(Session, LocalModelLeansOnFewerNeighboursWhereItExtrapolates) {
+  auto body = [](double gap_angle) {
+    Motion truth;
+    truth.rate_hz = 120.0;
+    truth.labels.resize(6);
+    for (int m = 0; m < 6; ++m) truth.labels[m] = "M" + std::to_string(m);
+    truth.Resize(400, 6);
+    const Eigen::Vector3d own[4] = {{0, 0, 0}, {40, 0, 0}, {0, 40, 10}, {10, 10, 45}};
+    const Eigen::Vector3d across[2] = {{120, 10, 20}, {150, -20, 30}};
+    for (int f = 0; f < 400; ++f) {
+      const double time = f / truth.rate_hz;
+      const double angle =
+          f < 240 || gap_angle == 0 ? 0.2 * std::sin(3.0 * time) : gap_angle * std::min(1.0, (f - 240) / 60.0);
+      const Eigen::Matrix3d joint = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitY()).toRotationMatrix();
+      for (int k = 0; k < 4; ++k) {
+        Eigen::Vector3d p = own[k];
+        if (k == 0) p += Eigen::Vector3d(8.0 * std::tanh(angle / 0.2), 0, 0);
+        truth.position_mm.block<1, 3>(f, 3 * k) = p.transpose();
+      }
+      for (int k = 0; k < 2; ++k) truth.position_mm.block<1, 3>(f, 3 * (4 + k)) = (joint * across[k]).transpose();
+      for (int m = 0; m < 6; ++m) truth.observed(f, m) = true;
+    }
+    return truth;
+  };
+  SessionOptions o = Options(0);
+  o.neighbours = 5;
+  ASSERT_EQ(o.nested_models, 4);  // 3 models here: on 5, 4 and 3 neighbours
+  auto error_with = [&](const Motion& truth, int models) {
+    Motion input = truth;
+    for (int f = 240; f < 400; ++f) input.observed(f, 0) = false;
+    o.nested_models = models;
+    auto filled = FillByStreaming(input, o);
+    EXPECT_TRUE(filled.ok()) << filled.status().ToString();
+    if (!filled.ok()) return 1e9;
+    EXPECT_GT(filled->counters.local_fills, 0u);
+    return MaxError(truth, filled->motion, 0, 240, 400);
+  };
+  const Motion out = body(1.4);
+  const double out_fused = error_with(out, 4), out_alone = error_with(out, 1);
+  const Motion in = body(0.0);
+  const double in_fused = error_with(in, 4), in_alone = error_with(in, 1);
+  std::printf("NESTED beyond the window's poses: fused %.2f mm, all neighbours alone %.2f mm; "
+              "within them: %.2f, %.2f mm\n", out_fused, out_alone, in_fused, in_alone);
+  EXPECT_LT(out_fused, 0.75 * out_alone);
+  EXPECT_LT(in_fused, in_alone + 1.0);
+  o.nested_models = 0;
+  EXPECT_NE(o.Validate().message().find("nested_models"), std::string::npos);
+}
+
 // A bridge matches the marker's step per frame at both ends of a gap. Taken
 // from the least-squares quadratic through 4 frames (the default), the step
 // of a marker under constant acceleration is exact, and so is the bridge (a
