@@ -100,14 +100,14 @@ struct SessionOptions {
   // training residual times its leverage at the frame it fills: see
   // session.cc, FuseNestedModels). More neighbours fit the poses the window
   // saw more closely, fewer extrapolate less wildly to the ones it did not;
-  // the fusion keeps each where it is better. It costs a few solves of at
-  // most neighbours - 1 unknowns per fit, no pass over the window. At least
-  // 1 (the model on all neighbours alone); a nested model keeps at least 3
-  // neighbours, so at most neighbours - 2 are fused whatever the setting
-  // (`nested_models=1,neighbours=6,training_frames=240` gives the output
-  // before, to the byte; measured on the 3 shared recordings, the two complete ones played
-  // backwards, at 60 Hz and with every second marker left out: README,
-  // Accuracy).
+  // the fusion keeps each where it is better. It costs a few triangular
+  // solves per fit, no pass over the window. At least 1 (the model on all
+  // neighbours alone); a nested model keeps at least 3 neighbours, so at
+  // most neighbours - 2 are fused whatever the setting.
+  // `nested_models=1,neighbours=6,training_frames=240` gives the output
+  // before, to the byte. Measured on the 3 shared recordings, on the two
+  // complete ones played backwards and at 60 Hz, and with every second
+  // marker left out: README, Accuracy.
   int nested_models = 4;
   // A marker with no model (none fitted yet, or none that can be: see
   // FillMarker), or one not yet seen whose first observation the lookahead
