@@ -530,6 +530,14 @@ double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
   return std::isfinite(r) ? r : 1.0;
 }
 
+// Weighted residual sum of squares of coefficients c from the normal
+// equations: sum w |y - A c|^2 = sum w |y|^2 - 2 c'h + c'G c (G without the
+// ridge), clamped at 0 against rounding.
+double WeightedResidualSquares(const LocalNormalVector& c, const LocalNormalMatrix& g, const LocalNormalVector& h,
+                               double yy) {
+  return std::max(0.0, yy - 2.0 * c.dot(h) + c.dot(g * c));
+}
+
 // Nested model fusion (SessionOptions::nested_models). The local model on
 // all K neighbours and the models on its first K-1, ..., K-s+1 neighbours
 // (each with the normal term of the first three) are fused into one, by
@@ -546,22 +554,15 @@ double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
 // larger models fit the poses the window saw more closely; the smaller ones
 // extrapolate less wildly to poses it did not see (fewer coefficients for
 // the neighbours across a joint), and their leverage says which is which
-// frame by frame. `full` is the full model's coefficients and
-// `full_inverse` its (G + ridge)^-1, `gr` and `rhs` its ridged system, `g`,
-// `h`, `yy`, `wsum` its unridged sums, `now` its design at the frame it
-// fills.
-LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const LocalNormalMatrix& full_inverse,
-                                   const LocalNormalMatrix& g, const LocalNormalMatrix& gr,
-                                   const LocalNormalVector& h, const LocalNormalVector& rhs, double yy, double wsum,
-                                   const LocalDesignMatrix& now) {
+// frame by frame. `full` is the full model's coefficients, `gr` and `rhs`
+// its ridged system, `g`, `h`, `yy`, `wsum` its unridged sums, `now` its
+// design at the frame it fills.
+LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const LocalNormalMatrix& g,
+                                   const LocalNormalMatrix& gr, const LocalNormalVector& h,
+                                   const LocalNormalVector& rhs, double yy, double wsum, const LocalDesignMatrix& now) {
   const int params = static_cast<int>(full.size());
-  auto residual = [&](const LocalNormalVector& c) {
-    return std::max(0.0, yy - 2.0 * c.dot(h) + c.dot(g * c)) / wsum;
-  };
-  auto finite_or_one = [](double x) { return std::isfinite(x) ? x : 1.0; };
-  const double full_leverage = finite_or_one((now * full_inverse * now.transpose()).trace() * wsum / params);
-  double w_sum = 1.0 / (residual(full) * std::max(1.0, full_leverage) + 1e-9);
-  LocalNormalVector fused = w_sum * full;
+  double w_sum = 0;
+  LocalNormalVector fused = LocalNormalVector::Zero(params);
   // Column order with the normal term third: nested systems are leading blocks.
   int order[kMaxLocalParams];
   order[0] = 0;
@@ -579,24 +580,30 @@ LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, co
   const Eigen::LLT<LocalNormalMatrix> llt(gp);
   if (llt.info() != Eigen::Success) return full;
   const LocalNormalMatrix& l = llt.matrixLLT();  // L in the lower triangle
-  for (int j = 1; j < models; ++j) {
+  // j = 0 is the full model itself (its coefficients as solved by the
+  // caller; only its leverage is taken from the factor).
+  for (int j = 0; j < models; ++j) {
     const int n = params - j;  // neighbours 1 .. n, and the normal term
     if (n < 3) break;
     const auto ln = l.topLeftCorner(n, n).triangularView<Eigen::Lower>();
-    LocalNormalVector cs = rp.head(n);
-    ln.solveInPlace(cs);
-    ln.adjoint().solveInPlace(cs);
+    LocalNormalVector c = full;
+    if (j > 0) {
+      LocalNormalVector cs = rp.head(n);
+      ln.solveInPlace(cs);
+      ln.adjoint().solveInPlace(cs);
+      if (!cs.allFinite()) continue;
+      c.setZero();
+      for (int i = 0; i < n; ++i) c(order[i]) = cs(i);
+    }
     Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> z = ap.topRows(n);
     ln.solveInPlace(z);  // trace(A G_n^-1 A') = |L_n^-1 A'|^2
-    if (!cs.allFinite()) continue;
-    LocalNormalVector c = LocalNormalVector::Zero(params);
-    for (int i = 0; i < n; ++i) c(order[i]) = cs(i);
-    const double leverage = finite_or_one(z.squaredNorm() * wsum / n);
-    const double w = 1.0 / (residual(c) * std::max(1.0, leverage) + 1e-9);
+    double leverage = z.squaredNorm() * wsum / n;
+    if (!std::isfinite(leverage)) leverage = 1.0;
+    const double w = 1.0 / (WeightedResidualSquares(c, g, h, yy) / wsum * std::max(1.0, leverage) + 1e-9);
     fused += w * c;
     w_sum += w;
   }
-  return fused / w_sum;
+  return w_sum > 0 ? LocalNormalVector(fused / w_sum) : full;
 }
 
 enum class Predictor { kNone, kLocal, kGlobal, kHold };
@@ -1247,8 +1254,7 @@ class SessionImpl final : public Session {
     const LocalNormalVector rhs = h + ridge * prior;
     lm.coef = ldlt.solve(rhs);
     if (!lm.coef.allFinite()) return lm;
-    const LocalNormalMatrix inverse = ldlt.solve(LocalNormalMatrix::Identity(params, params));
-    lm.leverage_form = inverse * (wsum / params);
+    lm.leverage_form = ldlt.solve(LocalNormalMatrix::Identity(params, params)) * (wsum / params);
     if (opt_.nested_models > 1 && k > 3) {
       const double* pts[kMaxLocalParams];
       for (int i = 0; i < k; ++i) pts[i] = now->data() + 3 * neighbours[i];
@@ -1256,13 +1262,11 @@ class SessionImpl final : public Session {
       Vector3d origin;
       if (LocalDesignOf(k, pts, &a_now, &origin)) {
         const LocalNormalVector fused =
-            FuseNestedModels(opt_.nested_models, lm.coef, inverse, g, gr, h, rhs, yy, wsum, a_now);
+            FuseNestedModels(opt_.nested_models, lm.coef, g, gr, h, rhs, yy, wsum, a_now);
         if (fused.allFinite()) lm.coef = fused;
       }
     }
-    // Weighted residual sum of squares from the normal equations:
-    // sum w |y - A c|^2 = sum w |y|^2 - 2 c'h + c'G c (G without the ridge).
-    const double res = std::max(0.0, yy - 2.0 * lm.coef.dot(h) + lm.coef.dot(g * lm.coef));
+    const double res = WeightedResidualSquares(lm.coef, g, h, yy);
     lm.rms_mm = std::sqrt(res / wsum);
     lm.valid = true;
     return lm;
