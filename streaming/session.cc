@@ -463,47 +463,10 @@ Vector3d LocalPredictOf(const LocalModel& lm, const double* const* pts) {
   return n1 + sum;
 }
 
-// The weighted normal equations of the local model over training frames
-// ((column in the marker-major `positions`, 3 x capacity rows per marker), weight), with P = number of
-// neighbours known at compile time: G = sum w A'A, h = sum w A'y,
-// yy = sum w |y|^2, wsum = sum w, a_sum = sum w A, y_sum = sum w y (frames
-// whose design is degenerate skipped).
-template <int P>
-void AccumulateLocalNormal(const LocalModel& lm, int m, const MatrixXd& positions,
-                           const std::vector<std::pair<int, double>>& rows, LocalNormalMatrix* g_out,
-                           LocalNormalVector* h_out, double* yy, double* wsum, LocalDesignMatrix* a_sum,
-                           Vector3d* y_sum) {
-  Eigen::Matrix<double, P, P> g = Eigen::Matrix<double, P, P>::Zero();
-  Eigen::Matrix<double, P, 1> h = Eigen::Matrix<double, P, 1>::Zero();
-  Eigen::Matrix<double, 3, P> as = Eigen::Matrix<double, 3, P>::Zero();
-  Vector3d ys = Vector3d::Zero();
-  Eigen::Matrix<double, 3, P> a;
-  const double* base[P];
-  for (int i = 0; i < P; ++i) base[i] = positions.col(lm.neighbours[static_cast<size_t>(i)]).data();
-  const double* own = positions.col(m).data();
-  for (const auto& [c, w] : rows) {
-    const Vector3d n1 = Eigen::Map<const Vector3d>(base[0] + 3 * c);
-    for (int i = 1; i < P; ++i) a.col(i - 1) = Eigen::Map<const Vector3d>(base[i] + 3 * c) - n1;
-    const Vector3d e1 = a.col(0), e2 = a.col(1);
-    const double len = e1.norm();
-    if (!(len > 1e-9)) continue;
-    a.col(P - 1) = e1.cross(e2) / len;
-    const Vector3d y = Eigen::Map<const Vector3d>(own + 3 * c) - n1;
-    const Eigen::Matrix<double, 3, P> wa = w * a;
-    for (int j = 0; j < P; ++j) {
-      for (int i = j; i < P; ++i) g(i, j) += wa.col(i).dot(a.col(j));  // lower triangle only
-      h(j) += wa.col(j).dot(y);
-    }
-    *yy += w * y.squaredNorm();
-    *wsum += w;
-    as += wa;
-    ys += w * y;
-  }
-  g.template triangularView<Eigen::StrictlyUpper>() = g.transpose();
-  *g_out = g;
-  *h_out = h;
-  *a_sum = as;
-  *y_sum = ys;
+// Grows a scratch matrix to at least rows x cols; its contents are lost when
+// it grows.
+void GrowScratch(MatrixXd* m, Eigen::Index rows, Eigen::Index cols) {
+  if (m->rows() < rows || m->cols() < cols) m->resize(std::max(rows, m->rows()), std::max(cols, m->cols()));
 }
 
 // On a frame's 3M coordinates `p`.
@@ -1135,17 +1098,9 @@ class SessionImpl final : public Session {
         shape_now2.push_back(l2);
         inv_2l.push_back(l2 > 1e-18 ? 0.5 / std::sqrt(l2) : 0.0);
       }
-    const double* cols[kMaxLocalParams];
-    for (int i = 0; i < k; ++i) cols[i] = scan_pos_.col(neighbours[i]).data();
     MaskOf(neighbours, m, &fit_mask_);
-    std::vector<Candidate>& candidates = fit_candidates_;
-    std::vector<double>& pose_d2 = fit_pose_d2_;
-    candidates.clear();
-    pose_d2.clear();
     const int64_t first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
     const int64_t end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
-    candidates.reserve(static_cast<size_t>(end - first));
-    pose_d2.reserve(static_cast<size_t>(end - first));
     // A long window (the daemon's default is 10 s) is read in full only
     // within training_frames / 2 frames of t, and at every stride-th
     // frame farther out, at most about training_frames frames there, so a
@@ -1159,67 +1114,130 @@ class SessionImpl final : public Session {
     const int64_t far_frames = std::max<int64_t>(0, (end - first) - (2 * near + 1));
     const int64_t stride =
         end - first > 2 * max_training ? (far_frames + max_training - 1) / max_training : 1;
+    // The frames read that saw the marker and its neighbours, and their
+    // columns in the scan copy.
+    std::vector<int64_t>& frames = fit_frames_;
+    std::vector<int>& frame_cols = fit_frame_cols_;
+    frames.clear();
+    frame_cols.clear();
     for (int64_t s = first, step = 1; s < end; s += step) {
       step = s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1);
       const int c = ScanColumn(s);
       if (!AllObserved(c, fit_mask_)) continue;
-      double d2 = 0;
-      int p = 0;
-      for (int i = 0; i < k; ++i) {
-        const Vector3d a = Eigen::Map<const Vector3d>(cols[i] + 3 * c);
+      frames.push_back(s);
+      frame_cols.push_back(c);
+    }
+    const Eigen::Index nc = static_cast<Eigen::Index>(frames.size());
+    if (nc < kMinTrainingFrames) return lm;
+    // Their coordinates, gathered once into columns (coordinate x of the
+    // i-th neighbour in column 3 i + x, the marker's own in 3 k + x; one row
+    // per frame), so that the pose distances and the normal equations below
+    // run down contiguous columns over every frame at once.
+    MatrixXd& soa = fit_soa_;
+    GrowScratch(&soa, nc + 3, 3 * (k + 1));  // + 3: the pose distances read 4 rows at a time
+    for (int i = 0; i <= k; ++i) {
+      const double* src = scan_pos_.col(i < k ? neighbours[i] : m).data();
+      double* dx = soa.col(3 * i).data();
+      double* dy = soa.col(3 * i + 1).data();
+      double* dz = soa.col(3 * i + 2).data();
+      for (Eigen::Index q = 0; q < nc; ++q) {
+        const double* v = src + 3 * frame_cols[static_cast<size_t>(q)];
+        dx[q] = v[0];
+        dy[q] = v[1];
+        dz[q] = v[2];
+      }
+      for (Eigen::Index q = nc; q < nc + 3; ++q) dx[q] = dy[q] = dz[q] = 0.0;
+    }
+    // Each frame's mean squared change of the neighbours' pairwise distances.
+    // Four frames at a time (two SIMD packets), so that a neighbour's
+    // coordinates are loaded once for all its pairs.
+    GrowScratch(&fit_pose_d2_, nc + 3, 1);
+    auto pose_d2 = fit_pose_d2_.col(0).head(nc).array();
+    const int pairs = k * (k - 1) / 2;
+    using Block4 = Eigen::Array4d;
+    for (Eigen::Index q = 0; q < nc; q += 4) {
+      const auto at = [&](int col) { return Eigen::Map<const Block4>(soa.col(col).data() + q); };
+      Block4 d2 = Block4::Zero();
+      for (int i = 0, p = 0; i < k; ++i) {
+        const Block4 xi = at(3 * i), yi = at(3 * i + 1), zi = at(3 * i + 2);
         for (int j = i + 1; j < k; ++j, ++p) {
-          const Vector3d ab = a - Eigen::Map<const Vector3d>(cols[j] + 3 * c);
-          const double d = (ab.squaredNorm() - shape_now2[p]) * inv_2l[p];
-          d2 += d * d;
+          const Block4 ab2 = (xi - at(3 * j)).square() + (yi - at(3 * j + 1)).square() + (zi - at(3 * j + 2)).square();
+          d2 += ((ab2 - shape_now2[p]) * inv_2l[p]).square();
         }
       }
-      d2 /= std::max(1, p);
-      pose_d2.push_back(d2);
-      candidates.push_back({0.0, 0.0, s});
+      Eigen::Map<Block4>(fit_pose_d2_.col(0).data() + q) = d2 / std::max(1, pairs);
     }
-    if (static_cast<int>(candidates.size()) < kMinTrainingFrames) return lm;
     std::vector<double>& sorted = fit_sorted_;
-    sorted.assign(pose_d2.begin(), pose_d2.end());
+    sorted.assign(pose_d2.data(), pose_d2.data() + nc);
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 4, sorted.end());
     const double h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
-    for (size_t i = 0; i < candidates.size(); ++i) {
-      const double dt = double(std::llabs(candidates[i].index - t));
-      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2[i] / h2 : 0.0;
-      candidates[i].weight = std::exp(-dt / opt_.temporal_scale_frames - pose);
-      candidates[i].score = candidates[i].weight;
+    std::vector<Candidate>& candidates = fit_candidates_;
+    candidates.clear();
+    for (Eigen::Index q = 0; q < nc; ++q) {
+      const double dt = double(std::llabs(frames[static_cast<size_t>(q)] - t));
+      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / h2 : 0.0;
+      const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
+      candidates.push_back({w, w, q});
     }
+    const MatrixXd* train = &soa;  // the training frames' columns
     if (static_cast<int64_t>(candidates.size()) > max_training) {
       std::nth_element(candidates.begin(), candidates.begin() + max_training, candidates.end(),
                        [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
       candidates.resize(static_cast<size_t>(max_training));
+      GrowScratch(&fit_train_, max_training, 3 * (k + 1));
+      for (int col = 0; col < 3 * (k + 1); ++col) {
+        const double* src = soa.col(col).data();
+        double* dst = fit_train_.col(col).data();
+        for (size_t r = 0; r < candidates.size(); ++r) dst[r] = src[candidates[r].index];
+      }
+      train = &fit_train_;
     }
-    const int params = static_cast<int>(neighbours.size());  // (K-1) + 1
-    LocalNormalMatrix g = LocalNormalMatrix::Zero(params, params);
-    LocalNormalVector h = LocalNormalVector::Zero(params);
+    const int params = k;  // (K-1) differences and the normal
+    if (params > kMaxLocalParams) return lm;
+    LocalNormalMatrix g(params, params);
+    LocalNormalVector h(params);
     double wsum = 0, yy = 0;
-    LocalDesignMatrix a_sum;
+    Eigen::Matrix3d a3;  // sum w [n2 - n1, n3 - n1, nu], the rigid prior's sums
     Vector3d y_sum;
-    std::vector<std::pair<int, double>>& rows = fit_rows_;  // (scan column, weight)
-    rows.clear();
-    for (const Candidate& c : candidates) rows.push_back({ScanColumn(c.index), c.weight});
-    switch (params) {
-#define MEND_LOCAL_NORMAL_CASE(P) \
-  case P:                        \
-    AccumulateLocalNormal<P>(lm, m, scan_pos_, rows, &g, &h, &yy, &wsum, &a_sum, &y_sum); \
-    break;
-      MEND_LOCAL_NORMAL_CASE(3)
-      MEND_LOCAL_NORMAL_CASE(4)
-      MEND_LOCAL_NORMAL_CASE(5)
-      MEND_LOCAL_NORMAL_CASE(6)
-      MEND_LOCAL_NORMAL_CASE(7)
-      MEND_LOCAL_NORMAL_CASE(8)
-      MEND_LOCAL_NORMAL_CASE(9)
-      MEND_LOCAL_NORMAL_CASE(10)
-      MEND_LOCAL_NORMAL_CASE(11)
-      MEND_LOCAL_NORMAL_CASE(12)
-#undef MEND_LOCAL_NORMAL_CASE
-      default:
-        return lm;
+    {
+      // The design, packed: column j of `pack` holds design column j (n_{j+2}
+      // - n1 for j < K - 1, then the normal nu) and the last one y = m - n1,
+      // each as [x; y; z] over the training frames, times sqrt(w), so that
+      // the normal equations are the dot products of its columns. A frame
+      // whose design is degenerate (n2 on n1) gets weight 0.
+      const Eigen::Index n = static_cast<Eigen::Index>(candidates.size());
+      GrowScratch(&fit_weight_, n, 2);
+      auto w = fit_weight_.col(0).head(n).array();
+      auto sw = fit_weight_.col(1).head(n).array();
+      for (Eigen::Index r = 0; r < n; ++r) w(r) = candidates[static_cast<size_t>(r)].weight;
+      const auto c = [&](int i, int x) { return train->col(3 * i + x).head(n).array(); };
+      const auto e = [&](int i, int x) { return c(i, x) - c(0, x); };  // n_{i+1} - n1
+      GrowScratch(&fit_len_, n, 1);
+      auto inv_len = fit_len_.col(0).head(n).array();
+      inv_len = (e(1, 0).square() + e(1, 1).square() + e(1, 2).square()).sqrt();
+      w = (inv_len > 1e-9).select(w, 0.0);
+      inv_len = (inv_len > 1e-9).select(inv_len.inverse(), 0.0);
+      sw = w.sqrt();
+      GrowScratch(&fit_pack_, 3 * n, params + 1);
+      for (int x = 0; x < 3; ++x) {
+        for (int i = 1; i < k; ++i) fit_pack_.col(i - 1).segment(x * n, n).array() = sw * e(i, x);
+        const int x1 = (x + 1) % 3, x2 = (x + 2) % 3;
+        fit_pack_.col(params - 1).segment(x * n, n).array() =
+            sw * inv_len * (e(1, x1) * e(2, x2) - e(1, x2) * e(2, x1));
+        fit_pack_.col(params).segment(x * n, n).array() = sw * e(k, x);
+      }
+      const auto col = [&](int j) { return fit_pack_.col(j).head(3 * n); };
+      for (int j = 0; j < params; ++j) {
+        for (int i = j; i < params; ++i) g(i, j) = g(j, i) = col(i).dot(col(j));
+        h(j) = col(params).dot(col(j));
+      }
+      yy = col(params).squaredNorm();
+      wsum = w.sum();
+      const int rigid[3] = {0, 1, params - 1};
+      for (int x = 0; x < 3; ++x) {
+        for (int j = 0; j < 3; ++j) a3(x, j) = (sw * fit_pack_.col(rigid[j]).segment(x * n, n).array()).sum();
+        y_sum(x) = (sw * fit_pack_.col(params).segment(x * n, n).array()).sum();
+      }
     }
     if (!(wsum > 0)) return lm;
     const double ridge = opt_.ridge * g.trace() / params + wsum * opt_.ridge_noise_mm * opt_.ridge_noise_mm;
@@ -1239,8 +1257,6 @@ class SessionImpl final : public Session {
     // joints included, and extrapolates by centimetres once the body moves.
     LocalNormalVector prior = LocalNormalVector::Zero(params);
     {
-      Eigen::Matrix3d a3;
-      a3 << a_sum.col(0), a_sum.col(1), a_sum.col(params - 1);
       const Eigen::FullPivLU<Eigen::Matrix3d> lu(a3);
       if (lu.isInvertible()) {
         const Vector3d x = lu.solve(y_sum);  // the sums' common factor sum w cancels
@@ -1830,11 +1846,15 @@ class SessionImpl final : public Session {
   struct Candidate {
     double score;  // larger is better
     double weight;
-    int64_t index;
+    Eigen::Index index;  // its row in fit_soa_
   };
-  std::vector<double> fit_shape_now2_, fit_inv_2l_, fit_pose_d2_, fit_sorted_;
+  std::vector<double> fit_shape_now2_, fit_inv_2l_, fit_sorted_;
   std::vector<Candidate> fit_candidates_;
-  std::vector<std::pair<int, double>> fit_rows_;
+  std::vector<int64_t> fit_frames_;
+  std::vector<int> fit_frame_cols_;
+  // Grown, never shrunk, and read through head() blocks: a fit does not go to
+  // the heap once they have their size (Eigen reallocates on any resize).
+  MatrixXd fit_soa_, fit_train_, fit_pose_d2_, fit_weight_, fit_len_, fit_pack_;
   uint64_t basis_version_ = 1;     // bumped whenever basis_ or mean_ changes
   uint64_t reference_version_ = 1; // bumped whenever model_ (its reference shape) changes
   std::unique_ptr<Job> ready_job_;
