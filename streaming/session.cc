@@ -1177,12 +1177,12 @@ class SessionImpl final : public Session {
       const double dt = double(std::llabs(frames[static_cast<size_t>(q)] - t));
       const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / h2 : 0.0;
       const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
-      candidates.push_back({w, w, q});
+      candidates.push_back({w, q});
     }
     const MatrixXd* train = &soa;  // the training frames' columns
     if (static_cast<int64_t>(candidates.size()) > max_training) {
       std::nth_element(candidates.begin(), candidates.begin() + max_training, candidates.end(),
-                       [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+                       [](const Candidate& a, const Candidate& b) { return a.weight > b.weight; });
       candidates.resize(static_cast<size_t>(max_training));
       GrowScratch(&fit_train_, max_training, 3 * (k + 1));
       for (int col = 0; col < 3 * (k + 1); ++col) {
@@ -1844,8 +1844,7 @@ class SessionImpl final : public Session {
   VectorXd track_p_, track_r_, track_a_, track_b_, track_ua_;  // TrackGlobal's scratch
   // FitLocal's scratch.
   struct Candidate {
-    double score;  // larger is better
-    double weight;
+    double weight;       // the larger weights are kept
     Eigen::Index index;  // its row in fit_soa_
   };
   std::vector<double> fit_shape_now2_, fit_inv_2l_, fit_sorted_;
