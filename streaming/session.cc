@@ -1107,7 +1107,7 @@ class SessionImpl final : public Session {
     // fit costs the same whatever the window: frames 1 / rate apart are
     // nearly the same pose. A sampled frame keeps its own weight, so the far
     // part of the window weighs less than read in full (measured: better on
-    // edge and short, worse on one recording's long; see the README).
+    // edge and short, worse on one recording's long; see docs/accuracy-rounds.md).
     // Windows up to 2 training_frames are read in full, as before.
     const int64_t max_training = opt_.training_frames;
     const int64_t near = max_training / 2;
@@ -1671,7 +1671,7 @@ class SessionImpl final : public Session {
     // The global model fills only when it is the method (kGlobal). It is not
     // the local method's fallback: where no local model can be fitted, a
     // marker carried with its nearest markers misses less (measured: the
-    // README, Accuracy; aligned on what is left of a turning body, the global
+    // docs/accuracy-rounds.md; aligned on what is left of a turning body, the global
     // model missed 85_02 `long` by up to 560 mm there).
     if (choice == Predictor::kNone && !deferred && opt_.method == SessionMethod::kGlobal) {
       Vector3d probe;

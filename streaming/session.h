@@ -107,7 +107,7 @@ struct SessionOptions {
   // `nested_models=1,neighbours=6,training_frames=240` gives the output
   // before, to the byte. Measured on the 3 shared recordings, on the two
   // complete ones played backwards and at 60 Hz, and with every second
-  // marker left out: README, Accuracy.
+  // marker left out: docs/accuracy-rounds.md.
   int nested_models = 4;
   // A marker with no model (none fitted yet, or none that can be: see
   // FillMarker), or one not yet seen whose first observation the lookahead
@@ -116,14 +116,14 @@ struct SessionOptions {
   // likeliest to sit on the marker's own segment, and every one more from the
   // next segment drags it along that segment's motion across the joint
   // (3 to 6 markers measured on the 3 shared recordings, and on the two
-  // complete ones also played backwards and at 60 Hz: README, Accuracy).
+  // complete ones also played backwards and at 60 Hz: docs/accuracy-rounds.md).
   int carry_neighbours = 4;
   // A marker's candidate neighbours are ranked by the standard deviation of
   // their distance to it plus proximity_weight times their mean distance (mm
   // per mm): 0.25 mm per 100 mm, at the noise level of two markers on one
   // segment (a distance std of 0.5-1 mm) and small against the tens of mm of
   // a pair across a joint, so the nearer of nearly equally rigid markers
-  // ranks first (measured: README, Accuracy). Where the window
+  // ranks first (measured: docs/accuracy-rounds.md). Where the window
   // has seen the marker only while the body stood still (a stream's first
   // seconds, a T-pose), every std is noise and the ranking by std alone
   // picks markers on other limbs as readily as its own segment's. 0 = std only.
@@ -164,7 +164,7 @@ struct SessionOptions {
   // neighbours for that frame; a frame that needed a quick fit or went over
   // budget is flagged deadline_missed. Markers that vanish together (a burst)
   // then cost a few full fits per frame instead of one fit each at once, at
-  // no loss of accuracy measured (see README, "Cost").
+  // no loss of accuracy measured (see docs/cost-rounds.md).
   int max_fits_per_frame = 3;
   int max_refits_per_frame = 2;
   int max_quick_fits_per_frame = 2;
@@ -181,13 +181,13 @@ struct SessionOptions {
   // interpolated to the return. Two frames at 120 Hz: a fit costs 10-20 us
   // of a frame's budget, and across 17 ms the interpolation misses as little
   // (measured on flicker, 1-10 frame gaps: 15% fewer fits, the mean error
-  // 0.02 mm more; README, "Cost"). 0 = every gap may fit.
+  // 0.02 mm more; docs/cost-rounds.md). 0 = every gap may fit.
   int bridge_without_fit_frames = 2;
   // A gap of at most this many frames whose return the lookahead sees fits
   // its model on the frames within quick_fit_frames of it only, as a quick
   // fit does, and keeps it for the gap: the bridge to the return does most
   // of the work there (measured on flicker: 466 of its 600 fits, the p99 47 ->
-  // 33 us, the mean error 0.02 mm more; README, "Cost"). Where too few frames
+  // 33 us, the mean error 0.02 mm more; docs/cost-rounds.md). Where too few frames
   // near the gap have the marker and its neighbours, the whole window is
   // read. 0 = every gap fits on the whole window.
   int short_gap_fit_frames = 10;
@@ -213,7 +213,7 @@ struct SessionOptions {
   // 2 = the one-frame difference (the output before, to the byte). 4: second
   // order, so a marker that is accelerating where it vanishes is not bridged
   // along its chord, at nearly the one-frame difference's noise (measured on
-  // flicker: 85_02 1.12 -> 0.83 mm, below the cubic spline; README, Accuracy).
+  // flicker: 85_02 1.12 -> 0.83 mm, below the cubic spline; docs/accuracy-rounds.md).
   int bridge_step_frames = 4;
   // Global model.
   int max_rank = 20;

@@ -230,7 +230,7 @@ TEST(Session, ShortGapsSeenEndToEndFitOnTheFramesNearThem) {
 // away) swings about a joint at the origin: carried with its 3 nearest it
 // stays put; with 6, half of them on the swinging segment, it is dragged
 // along (the default, 4, takes one marker of the next segment: what that
-// costs depends on the motion; README, Accuracy). Both carries are checked:
+// costs depends on the motion; docs/accuracy-rounds.md). Both carries are checked:
 // within a gap before any model exists, and back from the lookahead's first
 // sight of a marker not seen yet.
 TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
@@ -286,7 +286,7 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
 // leverage says so: the fusion leans on the model of the segment alone and
 // misses by about a third less. Where the gap keeps the joint within what
 // the window saw, the smaller models' weight costs the fusion under 1 mm
-// (the trade the README measures on recordings).
+// (the trade docs/accuracy-rounds.md measures on recordings).
 TEST(Session, LocalModelLeansOnFewerNeighboursWhereItExtrapolates) {
   auto body = [](double gap_angle) {
     Motion truth;
