@@ -1352,21 +1352,16 @@ class SessionImpl final : public Session {
   }
 
   // Positions and availability of frame n as the predictors see them: the
-  // published values for frames already out, the raw observations after.
-  // (PositionsAt / UsableAt: the same, one marker at a time, no copy.)
+  // published values for frames already out, the raw observations after
+  // (UsableIn / UsableAt: one marker at a time, no copy).
   const VectorXd& PositionsAt(int64_t n) const {
     const Slot& s = ring_[n - ring_base_];
     return s.emitted ? s.out : s.in.position_mm;
   }
-  bool UsableAt(int64_t n, int k) const {
-    const Slot& s = ring_[n - ring_base_];
+  static bool UsableIn(const Slot& s, int k) {
     return s.emitted ? s.state[k] != MarkerState::kUnrecoverable : s.in.observed[k] != 0;
   }
-  void FrameView(int64_t n, const VectorXd** pos, std::vector<uint8_t>* use) const {
-    *pos = &PositionsAt(n);
-    use->resize(markers_);
-    for (int k = 0; k < markers_; ++k) (*use)[k] = UsableAt(n, k);
-  }
+  bool UsableAt(int64_t n, int k) const { return UsableIn(ring_[n - ring_base_], k); }
 
   // The value predictor `p` gives marker m at frame n. kNone predicts 0 (so
   // its residual is the trajectory itself). False when it cannot.
@@ -1697,8 +1692,9 @@ class SessionImpl final : public Session {
         if (tr.decided_back != back || tr.predictor != choice || gap_start) {
           const int64_t h = back - (t - 1);
           tr.model_miss = Backtest(choice, lm, m, t, h);
-          std::vector<int> probe_markers =
-              choice == Predictor::kLocal ? lm.neighbours : NearestKnown(m, t - 1, in.observed, opt_.neighbours);
+          std::vector<int> probe_markers = lm.neighbours;
+          if (choice != Predictor::kLocal)
+            NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
           tr.plain_miss = std::max(Backtest(Predictor::kNone, lm, m, t, h), PlainMissNow(probe_markers, t, back));
           tr.decided_back = back;
         }
@@ -1778,38 +1774,38 @@ class SessionImpl final : public Session {
     slot->error_mm(m) = static_cast<float>(err);
   }
 
-  // The `count` markers nearest to m in frame n (published values), known
-  // there and in `also`.
-  std::vector<int> NearestKnown(int m, int64_t n, const std::vector<uint8_t>& also, int count) const {
-    const VectorXd* pos;
-    std::vector<uint8_t> use;
-    FrameView(n, &pos, &use);
-    std::vector<std::pair<double, int>> d;
-    const Vector3d pm = Point(*pos, m);
+  // The `count` markers nearest to m in frame n (published values), usable
+  // there and where also(k) holds, nearest first, into *out.
+  template <typename Also>
+  void NearestKnown(int m, int64_t n, Also&& also, int count, std::vector<int>* out) const {
+    const Slot& slot = At(n);
+    const VectorXd& pos = PositionsAt(n);
+    std::vector<std::pair<double, int>>& d = near_scratch_;
+    d.clear();
+    const Vector3d pm = Point(pos, m);
     for (int k = 0; k < markers_; ++k)
-      if (k != m && use[k] && also[k]) d.push_back({(Point(*pos, k) - pm).squaredNorm(), k});
+      if (k != m && UsableIn(slot, k) && also(k)) d.push_back({(Point(pos, k) - pm).squaredNorm(), k});
     const size_t keep = std::min<size_t>(d.size(), static_cast<size_t>(count));
     std::partial_sort(d.begin(), d.begin() + keep, d.end());
-    std::vector<int> out;
-    for (size_t i = 0; i < keep; ++i) out.push_back(d[i].second);
-    return out;
+    out->clear();
+    for (size_t i = 0; i < keep; ++i) out->push_back(d[i].second);
   }
 
   // m's value at `from` carried to frame `to` with the rigid motion of its
   // carry_neighbours nearest markers known in both frames (translation only
   // with fewer than 3; held with none).
   Vector3d CarryRigidly(int m, int64_t from, int64_t to) const {
-    const VectorXd *pf, *pt;
-    std::vector<uint8_t> uf, ut;
-    FrameView(from, &pf, &uf);
-    FrameView(to, &pt, &ut);
-    std::vector<int> nb = NearestKnown(m, from, ut, opt_.carry_neighbours);
-    const Vector3d last = Point(*pf, m);
+    const VectorXd& pf = PositionsAt(from);
+    const VectorXd& pt = PositionsAt(to);
+    const Slot& at_to = At(to);
+    std::vector<int>& nb = carry_scratch_;
+    NearestKnown(m, from, [&](int k) { return UsableIn(at_to, k); }, opt_.carry_neighbours, &nb);
+    const Vector3d last = Point(pf, m);
     if (nb.empty()) return last;
     Eigen::Matrix3Xd a(3, nb.size()), b(3, nb.size());
     for (size_t i = 0; i < nb.size(); ++i) {
-      a.col(i) = Point(*pf, nb[i]);
-      b.col(i) = Point(*pt, nb[i]);
+      a.col(i) = Point(pf, nb[i]);
+      b.col(i) = Point(pt, nb[i]);
     }
     return FitRigid(a, b).Apply(last);
   }
@@ -1851,6 +1847,8 @@ class SessionImpl final : public Session {
   std::vector<Candidate> fit_candidates_;
   std::vector<int64_t> fit_frames_;
   std::vector<int> fit_frame_cols_;
+  mutable std::vector<std::pair<double, int>> near_scratch_;  // NearestKnown's
+  mutable std::vector<int> carry_scratch_;                    // CarryRigidly's neighbours
   // Grown, never shrunk, and read through head() blocks: a fit does not go to
   // the heap once they have their size (Eigen reallocates on any resize).
   MatrixXd fit_soa_, fit_train_, fit_pose_d2_, fit_weight_, fit_len_, fit_pack_;
