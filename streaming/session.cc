@@ -1692,8 +1692,10 @@ class SessionImpl final : public Session {
         if (tr.decided_back != back || tr.predictor != choice || gap_start) {
           const int64_t h = back - (t - 1);
           tr.model_miss = Backtest(choice, lm, m, t, h);
-          std::vector<int> probe_markers = lm.neighbours;
-          if (choice != Predictor::kLocal)
+          std::vector<int> probe_markers;
+          if (choice == Predictor::kLocal)
+            probe_markers = lm.neighbours;
+          else
             NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
           tr.plain_miss = std::max(Backtest(Predictor::kNone, lm, m, t, h), PlainMissNow(probe_markers, t, back));
           tr.decided_back = back;
