@@ -1061,6 +1061,7 @@ class SessionImpl final : public Session {
   std::vector<int> ChooseNeighbours(int m, const std::vector<uint8_t>& visible) const {
     std::vector<int> out;
     if (!model_) return out;
+    out.reserve(static_cast<size_t>(opt_.neighbours));
     for (int o : model_->rankings[m]) {
       if (!visible[o]) continue;
       out.push_back(o);
