@@ -12,7 +12,9 @@
 //   (ingest, workers and publisher run at nice `frame_threads_nice` if set)
 //   solve pool      `solve_threads` low-priority (nice 10) threads running
 //                   window solves; results are adopted back on the strand
-//   publisher       the only user of the PUB socket (publisher.h)
+//   publisher       the PUB socket: a worker sends its frame itself when the
+//                   socket is free, else its publisher thread sends the
+//                   queue in order (publisher.h)
 //   control thread  the REP socket (control_server.h)
 //   ZAP thread      with CURVE only: accepts allowlisted client keys
 //                   (zap_handler.h); one request per handshake, never per frame

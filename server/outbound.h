@@ -1,7 +1,8 @@
-// OutboundMessage: what a stream's worker hands the publisher thread. The
-// publisher encodes it (the only place PublishMessage is built), stamps the
-// publish time, sends it on the PUB socket and records the latency in the
-// stream's metrics.
+// OutboundMessage: what a stream's worker hands the Publisher. The Publisher
+// encodes it (the only place PublishMessage is built), stamps the publish
+// time, sends it on the PUB socket (from the worker's own thread when the
+// socket is free, else from the publisher thread) and records the latency in
+// the stream's metrics.
 #ifndef MEND_SERVER_OUTBOUND_H_
 #define MEND_SERVER_OUTBOUND_H_
 

@@ -32,14 +32,23 @@ void Publisher::Stop() {
 }
 
 bool Publisher::Enqueue(OutboundMessage message) {
-  bool notify = false;
   {
     std::lock_guard lock(mu_);
-    if (queue_.size() >= capacity_) return false;
-    queue_.push_back(std::move(message));
-    notify = waiting_;
+    if (sending_ || !queue_.empty() || stopping_) {
+      if (queue_.size() >= capacity_) return false;
+      queue_.push_back(std::move(message));
+      // While a thread holds the socket, it wakes the publisher on release.
+      if (waiting_ && !sending_) cv_.notify_one();
+      return true;
+    }
+    sending_ = true;
   }
-  if (notify) cv_.notify_one();
+  if (SendOne(message)) sent_inline_.fetch_add(1, std::memory_order_relaxed);
+  {
+    std::lock_guard lock(mu_);
+    sending_ = false;
+    if (waiting_ && (!queue_.empty() || stopping_)) cv_.notify_one();
+  }
   return true;
 }
 
@@ -47,84 +56,89 @@ void Publisher::Loop() {
   if (thread_init_) thread_init_();
   std::vector<OutboundMessage> batch;
   batch.reserve(256);
-  proto::PublishEncoder encoder;
   for (;;) {
     {
       std::unique_lock lock(mu_);
       waiting_ = true;
-      cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      cv_.wait(lock, [&] { return !sending_ && (stopping_ || !queue_.empty()); });
       waiting_ = false;
-      if (queue_.empty() && stopping_) return;
+      if (queue_.empty()) return;  // stopping, everything sent
+      sending_ = true;
       batch.swap(queue_);
     }
-    for (OutboundMessage& m : batch) {
-      Status status;
-      bool is_frame = false;
-      int64_t added_ns = 0;
-      switch (m.kind) {
-        case OutboundMessage::Kind::kFrame: {
-          int64_t* last_encode = nullptr;
-          for (auto& [id, ns] : last_encode_ns_)
-            if (id == m.stream_id) last_encode = &ns;
-          if (!last_encode) {
-            last_encode_ns_.emplace_back(m.stream_id, 0);
-            last_encode = &last_encode_ns_.back().second;
-          }
-          proto::PublishTiming timing;
-          timing.receive_time_ns = m.receive_time_ns;
-          timing.decode_ns = m.decode_ns;
-          timing.fill_ns = m.fill_ns;
-          timing.held_frames = m.held_frames;
-          timing.encode_ns = *last_encode;
-          const int64_t t0 = SteadyNowNs();
-          timing.publish_time_ns = RealtimeNowNs();
-          status = encoder.EncodeRepaired(m.stream_id, m.epoch, m.frame, m.send_time_ns, timing,
-                                          &payload_);
-          *last_encode = SteadyNowNs() - t0;
-          added_ns = timing.publish_time_ns - m.receive_time_ns;
-          is_frame = true;
-          break;
-        }
-        case OutboundMessage::Kind::kDescription:
-          status = encoder.EncodeDescription(*m.info, m.epoch, &payload_);
-          break;
-        case OutboundMessage::Kind::kEnded: {
-          std::erase_if(last_encode_ns_, [&](const auto& e) { return e.first == m.stream_id; });
-          proto::StreamEnded ended;
-          ended.stream_id = m.stream_id;
-          ended.epoch = m.epoch;
-          ended.frames_published = m.frames_published;
-          ended.reason = m.reason;
-          status = encoder.EncodeEnded(ended, &payload_);
-          break;
-        }
-      }
-      if (!status.ok()) {
-        encode_errors_.fetch_add(1, std::memory_order_relaxed);
-        if (m.metrics) m.metrics->AddReject("encode_error");
-        spdlog::error("stream '{}': cannot encode an outgoing message: {}", m.stream_id,
-                      status.ToString());
-        continue;
-      }
-      try {
-        auto r1 = socket_.send(zmq::buffer(m.stream_id), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
-        auto r2 = r1 ? socket_.send(zmq::buffer(payload_), zmq::send_flags::dontwait)
-                     : zmq::send_result_t{};
-        if (r1 && r2) {
-          sent_.fetch_add(1, std::memory_order_relaxed);
-          if (is_frame && m.metrics) m.metrics->RecordPublished(added_ns);
-        } else {
-          send_errors_.fetch_add(1, std::memory_order_relaxed);
-          if (m.metrics) m.metrics->AddReject("send_error");
-        }
-      } catch (const zmq::error_t& e) {
-        send_errors_.fetch_add(1, std::memory_order_relaxed);
-        if (m.metrics) m.metrics->AddReject("send_error");
-        spdlog::error("publish socket: send failed: {}", e.what());
-      }
-    }
+    for (OutboundMessage& m : batch) SendOne(m);
     batch.clear();
+    std::lock_guard lock(mu_);
+    sending_ = false;
   }
+}
+
+bool Publisher::SendOne(OutboundMessage& m) {
+  Status status;
+  bool is_frame = false;
+  int64_t added_ns = 0;
+  switch (m.kind) {
+    case OutboundMessage::Kind::kFrame: {
+      int64_t* last_encode = nullptr;
+      for (auto& [id, ns] : last_encode_ns_)
+        if (id == m.stream_id) last_encode = &ns;
+      if (!last_encode) {
+        last_encode_ns_.emplace_back(m.stream_id, 0);
+        last_encode = &last_encode_ns_.back().second;
+      }
+      proto::PublishTiming timing;
+      timing.receive_time_ns = m.receive_time_ns;
+      timing.decode_ns = m.decode_ns;
+      timing.fill_ns = m.fill_ns;
+      timing.held_frames = m.held_frames;
+      timing.encode_ns = *last_encode;
+      const int64_t t0 = SteadyNowNs();
+      timing.publish_time_ns = RealtimeNowNs();
+      status = encoder_.EncodeRepaired(m.stream_id, m.epoch, m.frame, m.send_time_ns, timing,
+                                       &payload_);
+      *last_encode = SteadyNowNs() - t0;
+      added_ns = timing.publish_time_ns - m.receive_time_ns;
+      is_frame = true;
+      break;
+    }
+    case OutboundMessage::Kind::kDescription:
+      status = encoder_.EncodeDescription(*m.info, m.epoch, &payload_);
+      break;
+    case OutboundMessage::Kind::kEnded: {
+      std::erase_if(last_encode_ns_, [&](const auto& e) { return e.first == m.stream_id; });
+      proto::StreamEnded ended;
+      ended.stream_id = m.stream_id;
+      ended.epoch = m.epoch;
+      ended.frames_published = m.frames_published;
+      ended.reason = m.reason;
+      status = encoder_.EncodeEnded(ended, &payload_);
+      break;
+    }
+  }
+  if (!status.ok()) {
+    encode_errors_.fetch_add(1, std::memory_order_relaxed);
+    if (m.metrics) m.metrics->AddReject("encode_error");
+    spdlog::error("stream '{}': cannot encode an outgoing message: {}", m.stream_id,
+                  status.ToString());
+    return false;
+  }
+  try {
+    auto r1 = socket_.send(zmq::buffer(m.stream_id), zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+    auto r2 = r1 ? socket_.send(zmq::buffer(payload_), zmq::send_flags::dontwait)
+                 : zmq::send_result_t{};
+    if (r1 && r2) {
+      sent_.fetch_add(1, std::memory_order_relaxed);
+      if (is_frame && m.metrics) m.metrics->RecordPublished(added_ns);
+      return true;
+    }
+    send_errors_.fetch_add(1, std::memory_order_relaxed);
+    if (m.metrics) m.metrics->AddReject("send_error");
+  } catch (const zmq::error_t& e) {
+    send_errors_.fetch_add(1, std::memory_order_relaxed);
+    if (m.metrics) m.metrics->AddReject("send_error");
+    spdlog::error("publish socket: send failed: {}", e.what());
+  }
+  return false;
 }
 
 }  // namespace mend::server

@@ -1,8 +1,9 @@
 // StreamMetrics: the statistics of one stream, shared between the threads
 // that touch the stream: its worker strand (frames in, fills, rejects, gaps),
-// the ingest thread (rejects before the strand: "overloaded"), the publisher
-// thread (frames out, added latency) and the control thread (reads a
-// snapshot). Every access takes one uncontended mutex; writers batch their
+// the ingest thread (rejects before the strand: "overloaded"), whichever
+// thread sends its messages (the worker itself, or the publisher thread when
+// the socket is busy: frames out, added latency) and the control thread
+// (reads a snapshot). Every access takes one uncontended mutex; writers batch their
 // updates so a frame costs one lock per thread it crosses.
 //
 // Reject causes (RejectCount.cause in the status reply). Frames counted under
@@ -47,7 +48,7 @@ struct LatencyPercentiles {
 enum class StreamState { kActive, kIdle, kEnded };
 const char* StreamStateName(StreamState s);
 
-// What the strand, ingest and publisher threads write; what status reads.
+// What the strand, ingest and sending threads write; what status reads.
 struct StreamStatsSnapshot {
   std::string stream_id;
   uint64_t epoch = 0;
@@ -94,7 +95,7 @@ class StreamMetrics {
     std::lock_guard lock(mu_);
     data_.rejects[cause] += n;
   }
-  // The publisher thread: one frame sent, `added_ns` after it was received.
+  // The sending thread: one frame sent, `added_ns` after it was received.
   void RecordPublished(int64_t added_ns) {
     std::lock_guard lock(mu_);
     ++data_.frames_out;

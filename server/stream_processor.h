@@ -95,8 +95,9 @@ struct SolveTicket {
 class StreamSink {
  public:
   virtual ~StreamSink() = default;
-  // Queues a message for the publisher; false when the queue is full (the
-  // message is dropped and the processor counts it). Never blocks.
+  // Hands a message to the publisher (sent at once when the socket is free,
+  // else queued); false when the queue is full (the message is dropped and
+  // the processor counts it). Never blocks.
   virtual bool Publish(OutboundMessage message) = 0;
   // Runs ticket->job->Run() off this thread (setting ticket->failed if it
   // throws), then ticket->MarkDone(), then OnSolveDone(ticket) on the
