@@ -8,6 +8,7 @@
 #include <cmath>
 #include <deque>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <utility>
 #include <cstdio>
@@ -59,12 +60,79 @@ struct Model {
 // full or when a solve takes the window; a sealed chunk is immutable and
 // shared by the session and any job that needs it, so taking a window solve
 // copies pointers, not the window (the copy would land on the per-frame path).
+//
+// Pair sums: the sums a window solve's pair statistics add up (each
+// co-observed pair's distance, squared distance, and frame count), over
+// rows [lo, hi) of one chunk, for pairs a < b packed row by row (PairIndex).
+struct PairSums {
+  std::vector<double> sum, sum2;
+  std::vector<int> count;
+  void Zero(int markers) {
+    const size_t pairs = static_cast<size_t>(markers) * (markers - 1) / 2;
+    sum.assign(pairs, 0.0);
+    sum2.assign(pairs, 0.0);
+    count.assign(pairs, 0);
+  }
+  void Add(const PairSums& o) {
+    for (size_t k = 0; k < sum.size(); ++k) {
+      sum[k] += o.sum[k];
+      sum2[k] += o.sum2[k];
+      count[k] += o.count[k];
+    }
+  }
+};
+inline size_t PairIndex(int markers, int a, int b) {  // a < b
+  return static_cast<size_t>(a) * (2 * markers - a - 1) / 2 + static_cast<size_t>(b - a - 1);
+}
+
 struct FrameChunk {
   static constexpr int kCapacity = 32;
   int64_t first = 0;  // frame number of row 0
   int rows = 0;
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> positions;  // kCapacity x 3M
   Eigen::Matrix<uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> observed;  // kCapacity x M
+
+  // Adds rows [lo, hi)'s pair sums into `out` (sized for `markers`).
+  void AccumulatePairs(int markers, int lo, int hi, PairSums* out) const {
+    std::vector<int> seen;
+    seen.reserve(markers);
+    for (int c = lo; c < hi; ++c) {
+      const double* p = positions.row(c).data();
+      seen.clear();
+      for (int m = 0; m < markers; ++m)
+        if (observed(c, m)) seen.push_back(m);
+      for (size_t i = 0; i < seen.size(); ++i) {
+        const int a = seen[i];
+        const double* pa = p + 3 * a;
+        const size_t row = PairIndex(markers, a, a + 1);  // pair (a, b) at row + b - a - 1
+        for (size_t j = i + 1; j < seen.size(); ++j) {
+          const int b = seen[j];
+          const double* pb = p + 3 * b;
+          const double dx = pa[0] - pb[0], dy = pa[1] - pb[1], dz = pa[2] - pb[2];
+          const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+          const size_t k = row + static_cast<size_t>(b - a - 1);
+          out->sum[k] += d;
+          out->sum2[k] += d * d;
+          ++out->count[k];
+        }
+      }
+    }
+  }
+  // The whole chunk's pair sums, computed once by the first solve that
+  // covers all of it (a sealed chunk never changes) and reused by every later
+  // solve while the chunk is in the window: a solve then sums up its window's
+  // chunks instead of every frame's M^2 / 2 distances.
+  const PairSums& WholePairs(int markers) const {
+    std::call_once(pairs_once_, [&] {
+      pairs_.Zero(markers);
+      AccumulatePairs(markers, 0, rows, &pairs_);
+    });
+    return pairs_;
+  }
+
+ private:
+  mutable std::once_flag pairs_once_;
+  mutable PairSums pairs_;
 };
 
 // The window snapshot a job works on: frames [first, end) of the chunks.
@@ -309,44 +377,33 @@ class Job final : public WindowSolveJob {
     const int markers = snapshot_.markers;
     auto model = std::make_shared<Model>();
 
-    // 1. Pair statistics (cost O(W M^2)): the rigidity of each pair, and the
-    // score neighbours are ranked by (SessionOptions::proximity_weight).
-    // Read frame by frame from the chunks (rows of contiguous coordinates),
-    // each pair's sums taken over the frames in order (as pair by pair down
-    // the columns, to the bit), into the upper triangle of M x M accumulators.
-    std::vector<double> sum(static_cast<size_t>(markers) * markers), sum2(sum.size());
-    std::vector<int> count(sum.size());
-    std::vector<int> seen;
-    seen.reserve(markers);
-    ForEachWindowRow(snapshot_, [&](int, const FrameChunk& chunk, int c) {
-      const double* p = chunk.positions.row(c).data();
-      seen.clear();
-      for (int m = 0; m < markers; ++m)
-        if (chunk.observed(c, m)) seen.push_back(m);
-      for (size_t i = 0; i < seen.size(); ++i) {
-        const int a = seen[i];
-        const double* pa = p + 3 * a;
-        const size_t row = static_cast<size_t>(a) * markers;
-        for (size_t j = i + 1; j < seen.size(); ++j) {
-          const int b = seen[j];
-          const double* pb = p + 3 * b;
-          const double dx = pa[0] - pb[0], dy = pa[1] - pb[1], dz = pa[2] - pb[2];
-          const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
-          sum[row + b] += d;
-          sum2[row + b] += d * d;
-          ++count[row + b];
-        }
-      }
-    });
+    // 1. Pair statistics: the rigidity of each pair, and the score
+    // neighbours are ranked by (SessionOptions::proximity_weight). The sums
+    // of the chunks wholly in the window are each chunk's own, computed once
+    // (FrameChunk::WholePairs); only the rows of a chunk the window cuts are
+    // read frame by frame. A solve costs O(M^2) per new frame and per chunk,
+    // not O(W M^2).
+    PairSums pairs;
+    pairs.Zero(markers);
+    for (const auto& chunk : snapshot_.chunks) {
+      const int64_t lo = std::max(snapshot_.first, chunk->first);
+      const int64_t hi = std::min(snapshot_.end, chunk->first + chunk->rows);
+      if (lo >= hi) continue;
+      if (lo == chunk->first && hi == chunk->first + chunk->rows)
+        pairs.Add(chunk->WholePairs(markers));
+      else
+        chunk->AccumulatePairs(markers, static_cast<int>(lo - chunk->first),
+                               static_cast<int>(hi - chunk->first), &pairs);
+    }
     model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
     MatrixXd score = model->distance_std_mm;
     for (int a = 0; a < markers; ++a) {
       for (int b = a + 1; b < markers; ++b) {
-        const size_t k = static_cast<size_t>(a) * markers + b;
-        const int n = count[k];
+        const size_t k = PairIndex(markers, a, b);
+        const int n = pairs.count[k];
         if (n < kMinCoObserved) continue;
-        const double mean = sum[k] / n;
-        const double sd = std::sqrt(std::max(0.0, sum2[k] / n - mean * mean));
+        const double mean = pairs.sum[k] / n;
+        const double sd = std::sqrt(std::max(0.0, pairs.sum2[k] / n - mean * mean));
         model->distance_std_mm(a, b) = model->distance_std_mm(b, a) = sd;
         score(a, b) = score(b, a) = sd + options_.proximity_weight * mean;
       }

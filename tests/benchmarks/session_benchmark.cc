@@ -324,6 +324,43 @@ BENCHMARK(BM_WindowSolve)
     ->ArgsProduct({{20, 41, 80}, {240, 1200}})
     ->Unit(benchmark::kMillisecond);
 
+// A solve in a running stream: the one after the first, `solve_interval_frames`
+// later, when most of the window's chunks were already summed by the solve
+// before (FrameChunk::WholePairs). BM_WindowSolve is a stream's first solve.
+void BM_WindowSolveSliding(benchmark::State& state) {
+  const int markers = static_cast<int>(state.range(0));
+  SessionOptions o;
+  o.window_frames = static_cast<int>(state.range(1));
+  o.max_rank = 20;
+  const int first = o.window_frames + 10;
+  Motion motion = SyntheticBody(first + o.solve_interval_frames, markers, 9);
+  StreamInfo info{"bench", "", motion.labels, 120.0, {}};
+  auto session = Session::Create(info, o);
+  std::vector<RepairedFrame> out;
+  for (auto _ : state) {
+    state.PauseTiming();
+    (*session)->Reset();
+    for (int f = 0; f < first; ++f) (void)(*session)->Push(motion.FrameAt(f), &out);
+    auto job = (*session)->TakeWindowSolve();
+    if (job) {
+      job->Run();
+      (*session)->AdoptWindowSolve(std::move(job));
+    }
+    for (int f = first; f < motion.frame_count(); ++f) (void)(*session)->Push(motion.FrameAt(f), &out);
+    auto next = (*session)->TakeWindowSolve();
+    if (!next) {
+      state.SkipWithError("no second solve was due");
+      break;
+    }
+    state.ResumeTiming();
+    next->Run();
+  }
+}
+BENCHMARK(BM_WindowSolveSliding)
+    ->ArgNames({"markers", "window"})
+    ->ArgsProduct({{20, 41, 80}, {240, 1200}})
+    ->Unit(benchmark::kMillisecond);
+
 }  // namespace
 }  // namespace mend::streaming
 
