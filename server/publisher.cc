@@ -43,12 +43,17 @@ bool Publisher::Enqueue(OutboundMessage message) {
     }
     sending_ = true;
   }
+  // Released however SendOne ends (an exception, say out of memory while
+  // encoding, must not leave the socket claimed and the queue stuck).
+  struct Release {
+    Publisher* p;
+    ~Release() {
+      std::lock_guard lock(p->mu_);
+      p->sending_ = false;
+      if (p->waiting_ && (!p->queue_.empty() || p->stopping_)) p->cv_.notify_one();
+    }
+  } release{this};
   if (SendOne(message)) sent_inline_.fetch_add(1, std::memory_order_relaxed);
-  {
-    std::lock_guard lock(mu_);
-    sending_ = false;
-    if (waiting_ && (!queue_.empty() || stopping_)) cv_.notify_one();
-  }
   return true;
 }
 
