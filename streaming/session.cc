@@ -87,6 +87,14 @@ inline size_t PairIndex(int markers, int a, int b) {  // a < b
 
 struct FrameChunk {
   static constexpr int kCapacity = 32;
+  // A chunk keeps its pair sums (WholePairs) only up to this many markers:
+  // they grow as M^2 (20 bytes a pair), its positions as M (768 bytes a
+  // marker), and at 160 markers the sums are already twice the positions.
+  // Beyond it every solve reads its window frame by frame, as solves did
+  // before the sums were kept: more solve time on the other core instead of
+  // memory the daemon's budget (SessionMemoryBytes) could not bound.
+  static constexpr int kMaxPairSumMarkers = 160;
+  static bool KeepsPairSums(int markers) { return markers <= kMaxPairSumMarkers; }
   int64_t first = 0;  // frame number of row 0
   int rows = 0;
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> positions;  // kCapacity x 3M
@@ -382,14 +390,15 @@ class Job final : public WindowSolveJob {
     // of the chunks wholly in the window are each chunk's own, computed once
     // (FrameChunk::WholePairs); only the rows of a chunk the window cuts are
     // read frame by frame. A solve costs O(M^2) per new frame and per chunk,
-    // not O(W M^2).
+    // not O(W M^2) (up to FrameChunk::kMaxPairSumMarkers markers; beyond, it
+    // reads every frame).
     PairSums pairs;
     pairs.Zero(markers);
     for (const auto& chunk : snapshot_.chunks) {
       const int64_t lo = std::max(snapshot_.first, chunk->first);
       const int64_t hi = std::min(snapshot_.end, chunk->first + chunk->rows);
       if (lo >= hi) continue;
-      if (lo == chunk->first && hi == chunk->first + chunk->rows)
+      if (lo == chunk->first && hi == chunk->first + chunk->rows && FrameChunk::KeepsPairSums(markers))
         pairs.Add(chunk->WholePairs(markers));
       else
         chunk->AccumulatePairs(markers, static_cast<int>(lo - chunk->first),
@@ -1994,6 +2003,57 @@ Status SessionOptions::Validate() const {
   if (solve_max_iterations < 1) return bad("solve_max_iterations", "must be >= 1");
   if (!(max_abs_coordinate_mm > 0)) return bad("max_abs_coordinate_mm", "must be > 0");
   return Status::Ok();
+}
+
+size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
+  // Each term is what SessionImpl and its Job hold at most, in doubles of
+  // bytes (no overflow for any marker count the decoder accepts). `heap`:
+  // a heap block's header and rounding, per allocation.
+  const double m = std::max(1, markers), w = std::max(1, o.window_frames), l = std::max(0, o.lookahead_frames);
+  const double k = std::max(1, o.neighbours), heap = 32;
+  const bool global = o.method == SessionMethod::kGlobal;
+  const double rank = global ? std::max(1, o.max_rank) : 0;
+  const double interval = std::max(1, o.solve_interval_frames);
+  const double pairs = m * (m - 1) / 2;
+  const double ring = w + l + 2;  // slots Trim keeps, and the one being pushed
+  // Ring: every slot's output, states, errors and observed flags (the
+  // global method's cached alignment and coefficients too); the slots not yet
+  // emitted also hold their input's positions and residuals.
+  double slot = sizeof(Slot) + 24 * m + m + 4 * m + m + 4 * heap;
+  if (global) slot += 24 * m + 8 * rank + 2 * heap;
+  double bytes = ring * slot + (l + 2) * (24 * m + 8 * m + 2 * heap);
+  // Chunks: the window's, the partly filled ones each solve seals, and the
+  // ones a running solve still holds after the session let them go. Each is
+  // allocated at full capacity, with its pair sums where it keeps them.
+  const double chunks = std::ceil((w + l + interval) / FrameChunk::kCapacity) + std::ceil((w + l) / interval) + 2;
+  double chunk = sizeof(FrameChunk) + FrameChunk::kCapacity * (24 * m + m) + 4 * heap;
+  if (FrameChunk::KeepsPairSums(markers)) chunk += 20 * pairs + 3 * heap;
+  bytes += chunks * chunk;
+  // The scan copy (marker-major positions and observed bits).
+  bytes += ring * (24 * m + 8 * std::ceil(m / 64));
+  // Tracks: two local models each (neighbours, coefficients).
+  bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
+  // Models: the one in use, one solved and waiting to be adopted, and one
+  // being solved; each its pair statistics (M x M distance stds, rankings),
+  // reference, mean and (global) basis. The session keeps its own copy of
+  // the basis, which it tracks per frame.
+  const double model = sizeof(Model) + 8 * m * m + m * (4 * m + 24 + heap) + 49 * m + 24 * m * rank +
+                       8 * rank * rank + 8 * heap;
+  bytes += 3 * model + 24 * m * rank + 8 * rank * rank;
+  // The solve's working memory: the window's pair sums and the ranking
+  // scores; for the global method also the window, its alignment and mask,
+  // soft-impute's iterates (W x 3M each) and its 3M x 3M Gram eigenproblem.
+  double job = 20 * pairs + 8 * m * m + 4 * heap;
+  if (global) job += 6 * w * 24 * m + 4 * w * m + 3 * 9 * m * m * 8;
+  bytes += job;
+  // A local fit's scratch (its frames' columns, weights, candidates), the
+  // gap starts in the lookahead, and the global coefficients' factorisations.
+  bytes += ring * (24 * (k + 1) + 80) + std::max(1, o.training_frames) * 24 * (k + 1) + (l + 1) * m * 16;
+  if (global) bytes += 4 * (8 * rank * rank + 4 * m) + 4 * 24 * m;
+  // The allocator's slack: fragmentation, and the top of the heap it keeps
+  // (glibc's trim threshold and top pad, 128 KiB each).
+  bytes = 1.05 * bytes + 256.0 * 1024;
+  return static_cast<size_t>(std::min(bytes, 1e18));
 }
 
 Result<std::unique_ptr<Session>> Session::Create(const StreamInfo& info, const SessionOptions& options) {

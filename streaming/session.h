@@ -65,6 +65,7 @@
 #ifndef MEND_STREAMING_SESSION_H_
 #define MEND_STREAMING_SESSION_H_
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -297,6 +298,15 @@ class Session {
   virtual const SessionOptions& options() const = 0;
   virtual int pending_frames() const = 0;
 };
+
+// The most heap memory a Session of `markers` markers with these options
+// holds at once, in bytes: its window (the output ring, the solves' chunks,
+// the fits' scan copy), its models and one window solve's working memory. It
+// grows as M W for the window and as M^2 for the pair statistics (and, with
+// the global method, as M^2 for soft-impute's Gram matrix); a daemon budgets
+// its streams with it. An upper bound, within 2x of what a session was
+// measured to hold (tests/streaming/session_memory_test.cc).
+size_t SessionMemoryBytes(int markers, const SessionOptions& options);
 
 // Runs a whole recording through a Session the way the daemon does, running
 // each window solve synchronously (deterministic). Output has the input's
