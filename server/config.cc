@@ -1,5 +1,7 @@
 #include "server/config.h"
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -119,6 +121,9 @@ const std::vector<Setting>& Settings() {
       IntSetting("overload-wait-ms", "wait this long for room in a full stream queue before rejecting",
                  &DaemonConfig::overload_wait_ms),
       IntSetting("max-streams", "most streams known at once", &DaemonConfig::max_streams),
+      IntSetting("max-memory-mb",
+                 "memory the streams' sessions may hold together, MiB (0 = half the physical memory)",
+                 &DaemonConfig::max_memory_mb),
       IntSetting("drain-timeout-ms", "longest shutdown drain before giving up (exit 1)",
                  &DaemonConfig::drain_timeout_ms),
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
@@ -209,6 +214,9 @@ Status DaemonConfig::Validate() const {
   if (drain_timeout_ms < 100 || drain_timeout_ms > 3600000)
     return Status::InvalidArgument("drain-timeout-ms: must be in [100, 3600000] (got " +
                                    std::to_string(drain_timeout_ms) + ")");
+  if (max_memory_mb < 0 || max_memory_mb > (int64_t{1} << 30))
+    return Status::InvalidArgument("max-memory-mb: must be in [0, 2^30] (0 = half the physical memory; got " +
+                                   std::to_string(max_memory_mb) + ")");
   if (max_streams < 1 || max_streams > 100000)
     return Status::InvalidArgument("max-streams: must be in [1, 100000] (got " +
                                    std::to_string(max_streams) + ")");
@@ -249,6 +257,13 @@ Status DaemonConfig::Validate() const {
     return Status::InvalidArgument("log-interval-ms: must be >= 0 (got " +
                                    std::to_string(log_interval_ms) + ")");
   return Status::Ok();
+}
+
+uint64_t DaemonConfig::MemoryBudgetBytes() const {
+  if (max_memory_mb > 0) return static_cast<uint64_t>(max_memory_mb) << 20;
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return uint64_t{4} << 30;  // not known: 4 GiB
+  return static_cast<uint64_t>(pages) * static_cast<uint64_t>(page) / 2;
 }
 
 Result<streaming::SessionOptions> DaemonConfig::SessionOptionsForRate(double rate_hz) const {

@@ -64,6 +64,10 @@ struct DaemonConfig {
   // 0 = reject at once.
   int64_t overload_wait_ms = 200;
   int max_streams = 256;                // descriptions beyond this many live streams are rejected
+  // Memory the streams' sessions may hold together (server/memory_budget.h),
+  // in MiB; a stream whose session would take the total past it is refused
+  // (`memory_budget`). 0 = half of this machine's physical memory.
+  int64_t max_memory_mb = 0;
 
   // Shutdown: SIGINT/SIGTERM drain every stream within this long; past it
   // (a session that never returns) mendd publishes what it has and exits 1.
@@ -104,6 +108,8 @@ struct DaemonConfig {
   // The session options of a stream at `rate_hz` (streaming/session_timing.h,
   // the mapping `mend fill --method stream` uses too).
   Result<streaming::SessionOptions> SessionOptionsForRate(double rate_hz) const;
+  // max_memory_mb in bytes, 0 resolved to half the physical memory.
+  uint64_t MemoryBudgetBytes() const;
 };
 
 // Outcome of parsing a command line.

@@ -189,6 +189,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
   processor_options_.wait_for_late_solves = config_.late_solves == "wait";
+  processor_options_.memory_budget = std::make_shared<MemoryBudget>(config_.MemoryBudgetBytes());
   const DaemonConfig copy = config_;
   processor_options_.session_options = [copy](double rate_hz) {
     return copy.SessionOptionsForRate(rate_hz);
@@ -280,6 +281,14 @@ Status Daemon::Start() {
                config_.idle_timeout_ms,
                config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
                config_.solve_threads, config_.frame_threads_nice);
+  spdlog::info("memory: the streams' sessions may hold {} MiB together{} (a 41-marker stream at this "
+               "window and 120 Hz: about {} MiB)",
+               processor_options_.memory_budget->limit() >> 20,
+               config_.max_memory_mb > 0 ? "" : " (half the physical memory; --max-memory-mb)",
+               [&] {
+                 auto o = config_.SessionOptionsForRate(120.0);
+                 return o.ok() ? (streaming::SessionMemoryBytes(41, *o) + (1u << 20) - 1) >> 20 : 0;
+               }());
   if (config_.curve_enabled()) {
     spdlog::info("security: CURVE on every socket (server public key {}), {} client keys, {} admin "
                  "keys; resets: {}",
@@ -678,6 +687,8 @@ Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* 
   reply->set_uptime_ns(SteadyNowNs() - start_steady_ns_);
   reply->set_messages_in(messages_in_.load());
   reply->set_frames_dropped_slow_subscribers(0);  // ZeroMQ PUB drops without telling (publisher.h)
+  reply->set_memory_budget_bytes(processor_options_.memory_budget->limit());
+  reply->set_memory_reserved_bytes(processor_options_.memory_budget->reserved());
   for (auto& e : entries) ToWire(e->metrics->Snapshot(), reply->add_streams());
   std::map<std::string, uint64_t> rejects;
   {

@@ -74,6 +74,7 @@ struct StreamStatsSnapshot {
   int model_rank = 0;
   uint64_t solves = 0;          // window solves adopted
   uint64_t solves_late = 0;
+  uint64_t memory_bytes = 0;    // the session's share of the memory budget (0: no session)
 };
 
 inline uint64_t RejectsOf(const StreamStatsSnapshot& s, const std::string& cause) {

@@ -54,7 +54,9 @@ StreamProcessor::StreamProcessor(std::string stream_id, StreamProcessorOptions o
       sequencer_(options_.reorder_frames),
       log_limiter_(options_.log_interval_ns) {}
 
-StreamProcessor::~StreamProcessor() = default;
+StreamProcessor::~StreamProcessor() {
+  if (options_.memory_budget) options_.memory_budget->Release(session_bytes_);
+}
 
 void StreamProcessor::OnDescription(const IngestedDescription& d, int64_t now_ns) {
   Deltas deltas;
@@ -141,11 +143,28 @@ void StreamProcessor::RetireSession() {
     invalid_before_ += c.invalid_values;
     session_.reset();
   }
+  if (options_.memory_budget) options_.memory_budget->Release(session_bytes_);
+  session_bytes_ = 0;
   ++generation_;
 }
 
 bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   RetireSession();
+  const uint64_t bytes = streaming::SessionMemoryBytes(info_->marker_count(), session_options_);
+  if (MemoryBudget* budget = options_.memory_budget.get()) {
+    if (!budget->TryReserve(bytes)) {
+      const double mib = 1024.0 * 1024.0;
+      Reject("memory_budget",
+             fmt::format("a session of {} markers with a window of {} frames needs about {:.1f} MiB, and the "
+                         "streams' sessions hold {:.1f} of the {:.1f} MiB allowed (--max-memory-mb); stream "
+                         "refused",
+                         info_->marker_count(), session_options_.window_frames, bytes / mib,
+                         budget->reserved() / mib, budget->limit() / mib),
+             now_ns, deltas);
+      state_ = StreamState::kEnded;
+      return false;
+    }
+  }
   Result<std::unique_ptr<streaming::Session>> made = Status::Internal("no session factory");
   try {
     if (factory_) made = factory_(*info_, session_options_);
@@ -155,12 +174,14 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
     made = Status::Internal("session factory threw");
   }
   if (!made.ok()) {
+    if (options_.memory_budget) options_.memory_budget->Release(bytes);
     Reject("bad_description", "the session refused the stream: " + made.status().ToString(), now_ns,
            deltas);
     state_ = StreamState::kEnded;
     return false;
   }
   session_ = std::move(made).value();
+  session_bytes_ = options_.memory_budget ? bytes : 0;
   state_ = StreamState::kActive;
   return true;
 }
@@ -247,6 +268,7 @@ void StreamProcessor::OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_
            now_ns, &deltas);
   } else if (state_ == StreamState::kActive) {
     EndEpoch("end of stream", StreamState::kEnded, now_ns, &deltas, &last_sequence);
+    RetireSession();  // an ended epoch takes no frames: its window goes, and its memory_budget share
   } else if (state_ == StreamState::kIdle) {
     // Already flushed (and StreamEnded published) by the idle timeout.
     sequencer_.CloseAt(last_sequence);
@@ -546,6 +568,7 @@ void StreamProcessor::Apply(Deltas* d) {
     s.model_rank = c ? c->current_rank : 0;
     s.solves = solves_before_ + (c ? c->solves_adopted : 0);
     s.solves_late = solves_late_before_ + (c ? c->solves_late : 0);
+    s.memory_bytes = session_bytes_;
     decoder_invalid_ += d->invalid_values;
     s.invalid_values = decoder_invalid_ + invalid_before_ + (c ? c->invalid_values : 0);
   });

@@ -56,6 +56,7 @@
 
 #include "server/ingested_frame.h"
 #include "server/outbound.h"
+#include "server/memory_budget.h"
 #include "server/rate_limiter.h"
 #include "server/sequencer.h"
 #include "server/stream_metrics.h"
@@ -119,6 +120,10 @@ struct StreamProcessorOptions {
   bool wait_for_late_solves = false;
   // Session options for a stream of this rate (DaemonConfig::SessionOptionsForRate).
   std::function<Result<streaming::SessionOptions>(double rate_hz)> session_options;
+  // Shared by every stream of a daemon: a session is started only if its
+  // streaming::SessionMemoryBytes fits (else the description is rejected
+  // `memory_budget`), and gives it back when dropped. Null = no limit.
+  std::shared_ptr<MemoryBudget> memory_budget;
 };
 
 struct IngestedDescription {
@@ -193,6 +198,7 @@ class StreamProcessor {
   uint64_t epoch_ = 0;
   StreamState state_ = StreamState::kEnded;
   std::unique_ptr<streaming::Session> session_;
+  uint64_t session_bytes_ = 0;  // what session_ holds of options_.memory_budget
   uint64_t generation_ = 0;  // incremented per session created
   uint64_t session_pushed_ = 0;  // frames pushed into the current session
   std::shared_ptr<SolveTicket> solve_in_flight_;

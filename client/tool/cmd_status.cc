@@ -77,6 +77,8 @@ int RunStatus(const Args& args) {
     std::string j = "{\"version\":" + JsonString(s.version()) +
                     ",\"uptime_s\":" + JsonNumber(s.uptime_ns() / 1e9) +
                     ",\"messages_in\":" + std::to_string(s.messages_in()) +
+                    ",\"memory_budget_bytes\":" + std::to_string(s.memory_budget_bytes()) +
+                    ",\"memory_reserved_bytes\":" + std::to_string(s.memory_reserved_bytes()) +
                     ",\"rejects\":" + RejectsJson(s.rejects()) + ",\"streams\":[";
     for (int i = 0; i < s.streams_size(); ++i) {
       const auto& t = s.streams(i);
@@ -95,7 +97,8 @@ int RunStatus(const Args& args) {
            ",\"rejects\":" + RejectsJson(t.rejects()) +
            ",\"added_latency\":" + LatencyJson(t.added_latency()) +
            ",\"model_rank\":" + std::to_string(t.model_rank()) +
-           ",\"solves\":" + std::to_string(t.solves()) + "}";
+           ",\"solves\":" + std::to_string(t.solves()) +
+           ",\"memory_bytes\":" + std::to_string(t.memory_bytes()) + "}";
     }
     j += "]}\n";
     std::fputs(j.c_str(), stdout);
@@ -104,6 +107,8 @@ int RunStatus(const Args& args) {
   std::printf("mendd %s, up %.1f s, %llu messages in; rejects without a stream: %s\n",
               s.version().c_str(), s.uptime_ns() / 1e9,
               static_cast<unsigned long long>(s.messages_in()), RejectsText(s.rejects()).c_str());
+  std::printf("sessions' memory: %.1f of %.1f MiB (--max-memory-mb)\n", s.memory_reserved_bytes() / 1048576.0,
+              s.memory_budget_bytes() / 1048576.0);
   if (s.streams_size() == 0) std::printf("no streams\n");
   for (const auto& t : s.streams()) {
     const auto& l = t.added_latency();
@@ -128,6 +133,7 @@ int RunStatus(const Args& args) {
     std::printf("  model      global model rank %u (0 unless the method is global), %llu window solves\n",
                 t.model_rank(),
                 static_cast<unsigned long long>(t.solves()));
+    std::printf("  memory     %.1f MiB of the sessions' budget\n", t.memory_bytes() / 1048576.0);
   }
   return 0;
 }

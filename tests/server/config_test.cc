@@ -39,6 +39,7 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
                                          {{"--idle-timeout-ms", "1"}, "idle-timeout-ms"},
                                          {{"--workers", "0"}, "workers"},
                                          {{"--max-message-bytes", "10"}, "max-message-bytes"},
+                                         {{"--max-memory-mb", "-1"}, "max-memory-mb"},
                                          {{"--method", "magic"}, "method"},
                                          {{"--log-level", "loud"}, "log-level"},
                                          {{"--bogus", "1"}, "bogus"},
@@ -50,6 +51,18 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
     EXPECT_NE(parsed.status().message().find(c.expect), std::string::npos)
         << parsed.status().message();
   }
+}
+
+TEST(DaemonConfig, MemoryBudgetInMiBOrHalfThePhysicalMemory) {
+  auto args = Endpoints();
+  args.insert(args.end(), {"--max-memory-mb", "512"});
+  auto parsed = ParseDaemonArgs(args);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(parsed->config.MemoryBudgetBytes(), uint64_t{512} << 20);
+  DaemonConfig automatic;
+  const uint64_t half = automatic.MemoryBudgetBytes();
+  EXPECT_GT(half, uint64_t{64} << 20);  // any machine that builds mend has more than 128 MiB
+  EXPECT_EQ(half % 2048, 0u);          // pages / 2
 }
 
 TEST(DaemonConfig, SameEndpointTwiceIsRefused) {

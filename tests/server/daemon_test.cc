@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 #include <thread>
 
@@ -252,6 +253,84 @@ TEST_F(DaemonTest, FullStreamTableForgetsEndedStreamsAndRejectsBeyond) {
   }
   EXPECT_EQ(global["too_many_streams"], 1u);
   EXPECT_EQ(ids, (std::set<std::string>{"b", "c"}));
+}
+
+// A stream whose session would take the sessions' memory past
+// --max-memory-mb is refused and counted; the stream that fits is untouched,
+// and what an ended stream held is given back for the next one.
+TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
+  config_.max_memory_mb = 16;
+  auto options = config_.SessionOptionsForRate(100);
+  ASSERT_TRUE(options.ok());
+  const uint64_t small = streaming::SessionMemoryBytes(5, *options);
+  ASSERT_LT(small, uint64_t{4} << 20);
+  ASSERT_GT(streaming::SessionMemoryBytes(600, *options), uint64_t{16} << 20);
+  StartDaemon();
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish());
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  ASSERT_TRUE(producer.ok() && sub.ok() && control.ok());
+  Handshake(*producer, *sub, Info("walk", 5), 1);
+  ASSERT_TRUE(producer->SendDescription(Info("big", 600), 1).ok());
+  constexpr int kFrames = 300;
+  for (int q = 0; q < kFrames; ++q) {
+    ASSERT_TRUE(producer->SendFrame("walk", 1, MakeFrame(q, 5)).ok());
+    if (q % 100 == 0) {
+      ASSERT_TRUE(producer->SendFrame("big", 1, MakeFrame(q, 600)).ok());
+    }
+  }
+  std::vector<uint64_t> got;
+  std::set<std::string> described;
+  while (got.size() < size_t(kFrames)) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value()) << "timed out after " << got.size() << " frames";
+    if (const auto* d = (*event)->description()) described.insert(d->info.stream_id);
+    const auto* f = (*event)->frame();
+    if (!f) continue;
+    ASSERT_EQ(f->stream_id, "walk");
+    const auto expect = MakeFrame(f->frame.input.sequence, 5);
+    for (int m = 0; m < 5; ++m) {
+      if (!expect.observed[m]) continue;
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(f->frame.position_mm[3 * m + c], expect.position_mm[3 * m + c]);
+    }
+    got.push_back(f->frame.input.sequence);
+  }
+  for (int q = 0; q < kFrames; ++q) ASSERT_EQ(got[q], uint64_t(q));
+  EXPECT_EQ(described.count("big"), 0u);
+
+  // big's frames are counted against it (it has no epoch), walk holds its share.
+  auto status = control->Status("");
+  ASSERT_TRUE(status.ok()) << status.status().ToString();
+  EXPECT_EQ(status->memory_budget_bytes(), uint64_t{16} << 20);
+  EXPECT_EQ(status->memory_reserved_bytes(), small);
+  std::map<std::string, std::map<std::string, uint64_t>> rejects;
+  for (const auto& st : status->streams()) {
+    for (const auto& r : st.rejects()) rejects[st.stream_id()][r.cause()] = r.count();
+    if (st.stream_id() == "walk") {
+      EXPECT_EQ(st.memory_bytes(), small);
+      EXPECT_EQ(st.frames_out(), uint64_t(kFrames));
+    }
+    if (st.stream_id() == "big") {
+      EXPECT_EQ(st.memory_bytes(), 0u);
+    }
+  }
+  EXPECT_EQ(rejects["big"]["memory_budget"], 1u);
+  EXPECT_EQ(rejects["big"]["unknown_stream"], 3u);
+  EXPECT_TRUE(rejects["walk"].empty());
+
+  // walk ends: its share comes back, and a stream that fits in it starts.
+  ASSERT_TRUE(producer->SendEnd("walk", 1, kFrames - 1).ok());
+  for (int i = 0; i < 250; ++i) {
+    std::this_thread::sleep_for(20ms);
+    status = control->Status("");
+    ASSERT_TRUE(status.ok());
+    if (status->memory_reserved_bytes() == 0) break;
+  }
+  EXPECT_EQ(status->memory_reserved_bytes(), 0u);
+  Handshake(*producer, *sub, Info("next", 5), 1);
+  status = control->Status("next");
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ(status->memory_reserved_bytes(), small);
 }
 
 }  // namespace
