@@ -420,6 +420,41 @@ TEST_F(BadInput, OversizedMessagesAreRefusedAndTheSenderRecovers) {
   EXPECT_TRUE(daemon_.process().Running());
 }
 
+// A description whose session would not fit in --max-memory-mb (4000
+// markers: over 1 GiB of window and pair statistics) is refused each time it
+// comes, and its frames with it; the daemon allocates nothing for it, and the
+// stream that fits goes on untouched.
+TEST_F(BadInput, DescriptionsBeyondTheMemoryBudgetAreRefusedAndCounted) {
+  Start({"--max-memory-mb", "64"});
+  streaming::StreamInfo huge;
+  huge.stream_id = "huge";
+  huge.rate_hz = 120;
+  for (int k = 0; k < 4000; ++k) huge.labels.push_back("M" + std::to_string(k));
+  streaming::Frame frame;
+  frame.position_mm = Eigen::VectorXd::Constant(3 * 4000, 100.0);
+  frame.observed.assign(4000, 1);
+  AlongsideGoodStream([&] {
+    for (int i = 0; i < 200; ++i) {
+      ASSERT_TRUE(bad_->SendDescription(huge, kEpoch).ok());
+      if (i % 20 == 0) {
+        frame.sequence = static_cast<uint64_t>(i);
+        ASSERT_TRUE(bad_->SendFrame("huge", kEpoch, frame).ok());
+      }
+    }
+  });
+  ExpectRejects("huge", "memory_budget", 200);
+  ExpectRejects("huge", "unknown_stream", 10);
+  ExpectLoggedOncePerInterval("stream 'huge': rejected (memory_budget)");
+  const auto reply = Status();
+  EXPECT_EQ(reply.memory_budget_bytes(), uint64_t{64} << 20);
+  for (const auto& s : reply.streams()) {
+    if (s.stream_id() == "huge") {
+      EXPECT_EQ(s.memory_bytes(), 0u);
+    }
+  }
+  EXPECT_TRUE(daemon_.process().Running());
+}
+
 // A description that changes the markers or the rate within an epoch is
 // rejected; the stream goes on with its first description.
 TEST_F(BadInput, DescriptionChangingMidStreamIsRejectedAndTheStreamGoesOn) {
