@@ -2,7 +2,7 @@
 // (--max-memory-mb). A session's share is streaming::SessionMemoryBytes, the
 // most its window, models and window solve hold at once: it grows as markers
 // x window and as markers^2 (a 4096-marker stream, the decoder's limit, needs
-// about 1 GB at the default window), so --max-streams alone does not bound
+// about 630 MiB at the default window), so --max-streams alone does not bound
 // the daemon's memory. A stream whose session would take the total past the
 // limit is refused with the reject cause `memory_budget` instead of the
 // daemon being killed for want of memory later.

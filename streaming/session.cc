@@ -25,6 +25,11 @@ using Eigen::VectorXd;
 
 constexpr int kMinTrainingFrames = 8;
 constexpr int kMinCoObserved = 10;        // pair statistics need this many shared frames
+// A marker's ranking of candidate neighbours keeps this many (8 times the
+// most neighbours a model takes): a model lacks neighbours only where more
+// than 84 of them are missing at once, and a ranking costs 4 bytes a marker,
+// not 4 M (67 MB a model at 4096 markers).
+constexpr size_t kMaxRanked = 96;
 
 Vector3d Point(const VectorXd& p, int m) { return p.segment<3>(3 * m); }
 
@@ -41,9 +46,9 @@ bool Finite3(const VectorXd& p, int m, double limit) {
 struct Model {
   // Pair statistics: rankings_[m] = other markers ordered by the standard
   // deviation of their distance to m plus proximity_weight times their mean
-  // distance (most rigid first, the nearer of equally rigid ones first).
+  // distance (most rigid first, the nearer of equally rigid ones first); at
+  // most kMaxRanked of them.
   std::vector<std::vector<int>> rankings;
-  MatrixXd distance_std_mm;  // markers x markers, +inf where unknown
   // Global model (aligned frame): reference shape, mean, basis.
   VectorXd reference;                // 3M
   std::vector<uint8_t> reference_known;
@@ -404,25 +409,29 @@ class Job final : public WindowSolveJob {
         chunk->AccumulatePairs(markers, static_cast<int>(lo - chunk->first),
                                static_cast<int>(hi - chunk->first), &pairs);
     }
-    model->distance_std_mm = MatrixXd::Constant(markers, markers, std::numeric_limits<double>::infinity());
-    MatrixXd score = model->distance_std_mm;
-    for (int a = 0; a < markers; ++a) {
-      for (int b = a + 1; b < markers; ++b) {
-        const size_t k = PairIndex(markers, a, b);
+    // Each marker's ranking straight from the pair sums, a row at a time (no
+    // M x M matrix: 8 bytes a pair, 134 MB at 4096 markers), cut to the
+    // kMaxRanked best: the neighbours are its first visible ones.
+    model->rankings.resize(markers);
+    std::vector<double> score(static_cast<size_t>(markers));
+    for (int m = 0; m < markers; ++m) {
+      auto& r = model->rankings[m];
+      for (int o = 0; o < markers; ++o) {
+        if (o == m) continue;
+        const size_t k = m < o ? PairIndex(markers, m, o) : PairIndex(markers, o, m);
         const int n = pairs.count[k];
         if (n < kMinCoObserved) continue;
         const double mean = pairs.sum[k] / n;
         const double sd = std::sqrt(std::max(0.0, pairs.sum2[k] / n - mean * mean));
-        model->distance_std_mm(a, b) = model->distance_std_mm(b, a) = sd;
-        score(a, b) = score(b, a) = sd + options_.proximity_weight * mean;
+        if (!std::isfinite(sd)) continue;
+        score[static_cast<size_t>(o)] = sd + options_.proximity_weight * mean;
+        r.push_back(o);
       }
-    }
-    model->rankings.resize(markers);
-    for (int m = 0; m < markers; ++m) {
-      auto& r = model->rankings[m];
-      for (int o = 0; o < markers; ++o)
-        if (o != m && std::isfinite(model->distance_std_mm(m, o))) r.push_back(o);
-      std::sort(r.begin(), r.end(), [&](int p, int q) { return score(m, p) < score(m, q); });
+      std::sort(r.begin(), r.end(), [&](int p, int q) { return score[size_t(p)] < score[size_t(q)]; });
+      if (r.size() > kMaxRanked) {
+        r.resize(kMaxRanked);
+        r.shrink_to_fit();
+      }
     }
 
     // 2. Rigid normalisation and the global low-rank model, for the global
@@ -2034,16 +2043,17 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // Tracks: two local models each (neighbours, coefficients).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
   // Models: the one in use, one solved and waiting to be adopted, and one
-  // being solved; each its pair statistics (M x M distance stds, rankings),
-  // reference, mean and (global) basis. The session keeps its own copy of
+  // being solved; each its rankings, reference, mean and (global) basis. The session keeps its own copy of
   // the basis, which it tracks per frame.
-  const double model = sizeof(Model) + 8 * m * m + m * (4 * m + 24 + heap) + 49 * m + 24 * m * rank +
+  const double ranked = std::min<double>(m - 1, static_cast<double>(kMaxRanked));
+  const double model = sizeof(Model) + m * (4 * ranked + 24 + heap) + 49 * m + 24 * m * rank +
                        8 * rank * rank + 8 * heap;
   bytes += 3 * model + 24 * m * rank + 8 * rank * rank;
-  // The solve's working memory: the window's pair sums and the ranking
-  // scores; for the global method also the window, its alignment and mask,
-  // soft-impute's iterates (W x 3M each) and its 3M x 3M Gram eigenproblem.
-  double job = 20 * pairs + 8 * m * m + 4 * heap;
+  // The solve's working memory: the window's pair sums (and a ranking's
+  // candidates, while it is sorted: 4 M); for the global method also the
+  // window, its alignment and mask, soft-impute's iterates (W x 3M each) and
+  // its 3M x 3M Gram eigenproblem.
+  double job = 20 * pairs + 12 * m + 4 * heap;
   if (global) job += 6 * w * 24 * m + 4 * w * m + 3 * 9 * m * m * 8;
   bytes += job;
   // A local fit's scratch (its frames' columns, weights, candidates), the

@@ -421,7 +421,7 @@ TEST_F(BadInput, OversizedMessagesAreRefusedAndTheSenderRecovers) {
 }
 
 // A description whose session would not fit in --max-memory-mb (4000
-// markers: over 1 GiB of window and pair statistics) is refused each time it
+// markers: about 610 MiB of window and pair statistics) is refused each time it
 // comes, and its frames with it; the daemon allocates nothing for it, and the
 // stream that fits goes on untouched.
 TEST_F(BadInput, DescriptionsBeyondTheMemoryBudgetAreRefusedAndCounted) {
