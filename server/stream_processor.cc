@@ -149,10 +149,18 @@ void StreamProcessor::RetireSession() {
 }
 
 bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
+  // The old session's share passes to the new one (a reset or a replaced
+  // session of the same stream needs what it held, and another stream must
+  // not take it in between); only the difference is reserved or given back.
+  const uint64_t held = session_bytes_;
+  session_bytes_ = 0;
   RetireSession();
   const uint64_t bytes = streaming::SessionMemoryBytes(info_->marker_count(), session_options_);
   if (MemoryBudget* budget = options_.memory_budget.get()) {
-    if (!budget->TryReserve(bytes)) {
+    if (bytes <= held) {
+      budget->Release(held - bytes);
+    } else if (!budget->TryReserve(bytes - held)) {
+      budget->Release(held);
       const double mib = 1024.0 * 1024.0;
       Reject("memory_budget",
              fmt::format("a session of {} markers with a window of {} frames needs about {:.1f} MiB, and the "

@@ -329,6 +329,45 @@ TEST(StreamProcessor, ResetFlushesAndKeepsServing) {
   EXPECT_EQ(fx.sink.FrameSequences(), expect);
 }
 
+// A budget exactly one session large: the stream takes all of it, keeps it
+// through a reset and a replaced session (no other stream could take it in
+// between), gives it back at its end, and the next epoch takes it again.
+// A second stream finds no room and is refused, counted.
+TEST(StreamProcessor, MemoryBudgetIsHeldThroughResetsAndGivenBackAtTheEnd) {
+  auto opts = Options(50.0);
+  auto session_options = opts.session_options(kRate);
+  ASSERT_TRUE(session_options.ok());
+  const uint64_t bytes = streaming::SessionMemoryBytes(kMarkers, *session_options);
+  opts.memory_budget = std::make_shared<MemoryBudget>(bytes);
+  Fixture fx(opts);
+  Fixture other(opts);
+  fx.processor.OnDescription(Description(1), 0);
+  EXPECT_EQ(opts.memory_budget->reserved(), bytes);
+  EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, bytes);
+  for (uint64_t q = 0; q < 10; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnReset(0);
+  EXPECT_EQ(fx.Reject("memory_budget"), 0u);
+  EXPECT_EQ(opts.memory_budget->reserved(), bytes);
+  other.processor.OnDescription(Description(1), 0);
+  EXPECT_EQ(other.Reject("memory_budget"), 1u);
+  EXPECT_FALSE(other.processor.has_description());
+  EXPECT_EQ(other.metrics->Snapshot().memory_bytes, 0u);
+  for (uint64_t q = 10; q < 20; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnEnd(1, 19, 0);
+  std::vector<uint64_t> expect(20);
+  for (uint64_t q = 0; q < 20; ++q) expect[q] = q;
+  EXPECT_EQ(fx.sink.FrameSequences(), expect);
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+  EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, 0u);
+  other.processor.OnDescription(Description(1), 0);
+  EXPECT_TRUE(other.processor.has_description());
+  EXPECT_EQ(opts.memory_budget->reserved(), bytes);
+  // A stream with twice the markers needs more than the budget holds at all.
+  fx.processor.OnDescription(Description(2, 2 * kMarkers), 0);
+  EXPECT_EQ(fx.Reject("memory_budget"), 1u);
+  EXPECT_EQ(opts.memory_budget->reserved(), bytes);
+}
+
 TEST(StreamProcessor, CountsCaptureTimeGoingBackwards) {
   Fixture fx;
   fx.processor.OnDescription(Description(1), 0);
