@@ -55,8 +55,8 @@
 #include <vector>
 
 #include "server/ingested_frame.h"
-#include "server/outbound.h"
 #include "server/memory_budget.h"
+#include "server/outbound.h"
 #include "server/rate_limiter.h"
 #include "server/sequencer.h"
 #include "server/stream_metrics.h"
