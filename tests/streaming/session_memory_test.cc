@@ -3,6 +3,7 @@
 // articulated body's frames with gaps, its window solves run inline (their
 // working memory on top of the session's, as on the daemon's solver thread).
 // The estimate must bound the measurement and stay within 2x of it.
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -102,6 +103,9 @@ double Run(const Case& c) {
 TEST(SessionMemoryChild, DISABLED_Measure) {
   const char* spec = std::getenv("MEND_SESSION_MEMORY_CASE");
   if (!spec) GTEST_SKIP() << "run by SessionMemoryTest";
+  // Small pages only: on a machine whose transparent huge pages are always on,
+  // the heap would grow by 2 MiB pages and the RSS measure the page size.
+  prctl(PR_SET_THP_DISABLE, 1, 0, 0, 0);
   Case c{};
   int method = 0;
   ASSERT_EQ(std::sscanf(spec, "%d %d %d %d %d %d", &c.segments, &c.per_segment, &c.window, &c.lookahead, &method,
