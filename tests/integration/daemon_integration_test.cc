@@ -21,6 +21,7 @@
 #include "recording_checks.h"
 #include "stream_collector.h"
 #include "streaming/occlusion.h"
+#include "tests/under_sanitizer.h"
 
 namespace mend::integration {
 namespace {
@@ -28,17 +29,7 @@ namespace {
 using namespace std::chrono_literals;
 using streaming::Motion;
 
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kUnderSanitizer = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kUnderSanitizer = true;
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
+using mend::testing::kUnderSanitizer;
 
 const char* kRecordings[] = {"85_02.c3d", "HDM_mm_01-02_03_120.c3d", "03_rolling.c3d"};
 

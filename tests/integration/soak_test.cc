@@ -28,23 +28,14 @@
 #include "client/subscriber.h"
 #include "mendd_process.h"
 #include "streaming/occlusion.h"
+#include "tests/under_sanitizer.h"
 
 namespace mend::integration {
 namespace {
 
 using namespace std::chrono_literals;
 
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kUnderSanitizer = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kUnderSanitizer = true;
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
+using mend::testing::kUnderSanitizer;
 
 constexpr int kStreams = 8;
 constexpr int kVariants = 4;        // occlusion patterns, one per loop in turn

@@ -15,21 +15,12 @@
 
 #include "streaming/session.h"
 #include "tests/streaming/articulated_test_util.h"
+#include "tests/under_sanitizer.h"
 
 namespace mend::streaming {
 namespace {
 
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kUnderSanitizer = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kUnderSanitizer = true;
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
-#else
-constexpr bool kUnderSanitizer = false;
-#endif
+using mend::testing::kUnderSanitizer;
 
 double PeakRssBytes() {
   struct rusage u {};
