@@ -39,10 +39,11 @@ struct Case {
 
 // Runs the case in this process; returns the peak resident bytes it added.
 double Run(const Case& c);
+
+// Run(c), after a tiny session of the same method, so that the code's pages
+// (and the allocator's first arena) are resident before the measurement
+// starts: a fresh process has not touched them yet.
 double Measure(const Case& c) {
-  // First a tiny session of the same method, so that the code's pages (and
-  // the allocator's first arena) are resident before the measurement starts:
-  // a fork of the test process has not touched them.
   Run(Case{2, 4, 32, c.lookahead > 0 ? 8 : 0, c.method, 200});
   return Run(c);
 }
