@@ -2043,8 +2043,8 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // Tracks: two local models each (neighbours, coefficients).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
   // Models: the one in use, one solved and waiting to be adopted, and one
-  // being solved; each its rankings, reference, mean and (global) basis. The session keeps its own copy of
-  // the basis, which it tracks per frame.
+  // being solved; each its rankings, reference, mean and (global) basis.
+  // The session keeps its own copy of the basis, which it tracks per frame.
   const double ranked = std::min<double>(m - 1, static_cast<double>(kMaxRanked));
   const double model = sizeof(Model) + m * (4 * ranked + 24 + heap) + 49 * m + 24 * m * rank +
                        8 * rank * rank + 8 * heap;

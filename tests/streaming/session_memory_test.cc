@@ -37,6 +37,14 @@ struct Case {
   int frames;
 };
 
+SessionOptions OptionsOf(const Case& c) {
+  SessionOptions o;
+  o.window_frames = c.window;
+  o.lookahead_frames = c.lookahead;
+  o.method = c.method;
+  return o;
+}
+
 // Runs the case in this process; returns the peak resident bytes it added.
 double Run(const Case& c);
 
@@ -55,10 +63,7 @@ double Run(const Case& c) {
   info.stream_id = "memory";
   info.rate_hz = 120;
   for (int m = 0; m < markers; ++m) info.labels.push_back("m" + std::to_string(m));
-  SessionOptions o;
-  o.window_frames = c.window;
-  o.lookahead_frames = c.lookahead;
-  o.method = c.method;
+  const SessionOptions o = OptionsOf(c);
   // Everything above is the test's own; the session's memory is what follows.
   const double before = PeakRssBytes();
   auto made = Session::Create(info, o);
@@ -130,11 +135,7 @@ TEST_P(SessionMemoryTest, EstimateBoundsTheMeasuredPeakWithin2x) {
   ASSERT_EQ(pclose(child), 0) << command;
   ASSERT_GT(measured, 0) << "the child measured nothing: " << command;
 
-  SessionOptions o;
-  o.window_frames = c.window;
-  o.lookahead_frames = c.lookahead;
-  o.method = c.method;
-  const double estimate = static_cast<double>(SessionMemoryBytes(c.segments * c.per_segment, o));
+  const double estimate = static_cast<double>(SessionMemoryBytes(c.segments * c.per_segment, OptionsOf(c)));
   std::printf("MEMORY markers %d window %d lookahead %d %s: measured %.2f MB, estimate %.2f MB (%.2fx)\n",
               c.segments * c.per_segment, c.window, c.lookahead, SessionMethodName(c.method), measured / 1e6,
               estimate / 1e6, estimate / measured);
