@@ -64,9 +64,10 @@ struct DaemonConfig {
   // 0 = reject at once.
   int64_t overload_wait_ms = 200;
   int max_streams = 256;                // descriptions beyond this many live streams are rejected
-  // Memory the streams' sessions may hold together (server/memory_budget.h),
-  // in MiB; a stream whose session would take the total past it is refused
-  // (`memory_budget`). 0 = half of this machine's physical memory.
+  // Memory the streams' sessions and queues may hold together
+  // (server/memory_budget.h), in MiB; a stream whose session and queue would
+  // take the total past it is refused (`memory_budget`). 0 = half of this
+  // machine's physical memory.
   int64_t max_memory_mb = 0;
 
   // Shutdown: SIGINT/SIGTERM drain every stream within this long; past it

@@ -33,6 +33,8 @@ void ToWire(const StreamStatsSnapshot& s, mend::v1::StreamStats* out) {
   l->set_max_ns(s.added_latency.max_ns);
   out->set_model_rank(static_cast<uint32_t>(s.model_rank));
   out->set_memory_bytes(s.memory_bytes);
+  out->set_queue_memory_bytes(s.queue_memory_bytes);
+  out->set_queue_bytes(s.queue_bytes);
   out->set_solves(s.solves);
   out->set_state(StreamStateName(s.state));
 }

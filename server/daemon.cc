@@ -62,6 +62,15 @@ std::string StreamIdOf(const mend::v1::IngestMessage& m) {
   }
 }
 
+// What a queued message other than a frame holds (memory_budget.h).
+constexpr uint64_t kSmallMessageBytes = 512;
+uint64_t DescriptionBytes(const streaming::StreamInfo& info) {
+  uint64_t bytes = kSmallMessageBytes + info.stream_id.size() + info.source.size() +
+                   sizeof(streaming::Bone) * info.skeleton.size();
+  for (const std::string& label : info.labels) bytes += sizeof(std::string) + label.size() + 16;
+  return bytes;
+}
+
 }  // namespace
 
 struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntry> {
@@ -94,17 +103,36 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     });
   }
 
-  // Queues `fn(processor)` on the stream's strand; false when the stream's
-  // queue is full.
+  void SetQueueShareBytes(uint64_t bytes) override {
+    queue_share_bytes.store(bytes, std::memory_order_relaxed);
+  }
+  // The bytes the queue may hold: its share of the memory budget and the
+  // floor every stream has (memory_budget.h).
+  uint64_t QueueCapBytes() const {
+    return queue_share_bytes.load(std::memory_order_relaxed) + kQueueFloorBytes;
+  }
+  // At most `messages` queued, holding at most `share` of QueueCapBytes.
+  bool QueuedAtMost(int messages, double share) const {
+    return queued.load(std::memory_order_relaxed) <= messages &&
+           static_cast<double>(queued_bytes.load(std::memory_order_relaxed)) <= share * QueueCapBytes();
+  }
+
+  // Queues `fn(processor)`, a message holding `bytes`, on the stream's
+  // strand; false when the stream's queue is full: `limit` messages, or
+  // QueueCapBytes (a message always fits in an empty queue).
   template <typename F>
-  bool Post(int limit, F&& fn) {
-    if (queued.fetch_add(1, std::memory_order_relaxed) >= limit) {
+  bool Post(int limit, uint64_t bytes, F&& fn) {
+    const int before = queued.fetch_add(1, std::memory_order_relaxed);
+    const uint64_t before_bytes = queued_bytes.fetch_add(bytes, std::memory_order_relaxed);
+    if (before >= limit || (before > 0 && before_bytes + bytes > QueueCapBytes())) {
+      queued_bytes.fetch_sub(bytes, std::memory_order_relaxed);
       queued.fetch_sub(1, std::memory_order_relaxed);
       return false;
     }
     auto self = shared_from_this();
-    boost::asio::post(strand, [self, fn = std::forward<F>(fn)]() mutable {
+    boost::asio::post(strand, [self, bytes, fn = std::forward<F>(fn)]() mutable {
       self->queued.fetch_sub(1, std::memory_order_relaxed);
+      self->queued_bytes.fetch_sub(bytes, std::memory_order_relaxed);
       self->busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
       fn(*self->processor);
       self->busy_since_ns.store(0, std::memory_order_relaxed);
@@ -119,20 +147,22 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   std::shared_ptr<StreamMetrics> metrics;
   std::unique_ptr<StreamProcessor> processor;  // used on `strand` only
   std::atomic<int> queued{0};
+  std::atomic<uint64_t> queued_bytes{0};       // what the queued messages hold
+  std::atomic<uint64_t> queue_share_bytes{0};  // set by the processor (SetQueueShareBytes)
   std::atomic<uint64_t> taken{0};         // messages its worker has finished (progress)
   std::atomic<int64_t> busy_since_ns{0};  // start of the message its worker runs now; 0 = none
   bool stalled = false;  // ingest thread only: its last wait for room timed out
 };
 
 template <typename F>
-bool Daemon::PostOrWait(StreamEntry& entry, F&& task) {
+bool Daemon::PostOrWait(StreamEntry& entry, uint64_t bytes, F&& task) {
   const int limit = config_.stream_queue_frames;
-  if (entry.stalled && entry.queued.load(std::memory_order_relaxed) < limit / 2) {
+  if (entry.stalled && entry.QueuedAtMost(limit / 2 - 1, 0.5)) {
     entry.stalled = false;
     spdlog::info("stream '{}': worker caught up, accepting again", entry.id);
   }
   // Post() moves the task only when it succeeds, so it can be retried.
-  if (entry.Post(limit, std::move(task))) return true;
+  if (entry.Post(limit, bytes, std::move(task))) return true;
   if (entry.stalled || config_.overload_wait_ms == 0) return false;
   // Stalled means stuck, not merely full: the stream's worker has been inside
   // one message for overload_wait_ms, or no worker finished anything for that
@@ -149,15 +179,14 @@ bool Daemon::PostOrWait(StreamEntry& entry, F&& task) {
   };
   uint64_t progress = all_progress();
   int64_t progress_ns = SteadyNowNs();
-  // A full queue is let drain by a share (1/16) before this thread posts
+  // A full queue is let drain by a share (1/16, of its messages and bytes) before this thread posts
   // again, sleeping 250 us between looks: a producer faster than the worker
   // then wakes this thread once per burst of frames, not once per frame
   // (every wake-up costs the worker a share of the same 2 cores).
   const int resume_at = limit - std::max(1, limit / 16);
   for (int spin = 1; !stop_ingest_.load(std::memory_order_relaxed); ++spin) {
     std::this_thread::sleep_for(std::chrono::microseconds(spin == 1 ? 50 : 250));
-    if (entry.queued.load(std::memory_order_relaxed) <= resume_at && entry.Post(limit, std::move(task)))
-      return true;
+    if (entry.QueuedAtMost(resume_at, 15.0 / 16) && entry.Post(limit, bytes, std::move(task))) return true;
     const int64_t now = SteadyNowNs();
     const int64_t busy_since = entry.busy_since_ns.load(std::memory_order_relaxed);
     if (busy_since != 0 && now - busy_since >= wait_ns) break;  // its worker is stuck in it
@@ -190,6 +219,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
   processor_options_.wait_for_late_solves = config_.late_solves == "wait";
   processor_options_.memory_budget = std::make_shared<MemoryBudget>(config_.MemoryBudgetBytes());
+  processor_options_.queue_frames = config_.stream_queue_frames;
   const DaemonConfig copy = config_;
   processor_options_.session_options = [copy](double rate_hz) {
     return copy.SessionOptionsForRate(rate_hz);
@@ -281,13 +311,16 @@ Status Daemon::Start() {
                config_.idle_timeout_ms,
                config_.reorder_frames, config_.max_message_bytes, config_.worker_threads,
                config_.solve_threads, config_.frame_threads_nice);
-  spdlog::info("memory: the streams' sessions may hold {} MiB together{} (a 41-marker stream at this "
-               "window and 120 Hz: about {} MiB)",
+  spdlog::info("memory: the streams' sessions and queues may hold {} MiB together{} (a 41-marker "
+               "stream at this window and 120 Hz: about {} MiB)",
                processor_options_.memory_budget->limit() >> 20,
                config_.max_memory_mb > 0 ? "" : " (half the physical memory; --max-memory-mb)",
-               [&] {
+               [&]() -> uint64_t {
                  auto o = config_.SessionOptionsForRate(120.0);
-                 return o.ok() ? (streaming::SessionMemoryBytes(41, *o) + (1u << 20) - 1) >> 20 : 0;
+                 if (!o.ok()) return 0;
+                 const uint64_t bytes = streaming::SessionMemoryBytes(41, *o) +
+                                        QueueMemoryBytes(41, config_.stream_queue_frames);
+                 return (bytes + (1u << 20) - 1) >> 20;
                }());
   if (config_.curve_enabled()) {
     spdlog::info("security: CURVE on every socket (server public key {}), {} client keys, {} admin "
@@ -506,23 +539,27 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     in.receive_time_ns = receive_time_ns;
     in.decode_ns = decode_ns;
     in.invalid_values = frame->invalid_values;
+    const uint64_t bytes = QueuedFrameBytes(in.frame.marker_count());
     auto task = [in = std::move(in)](StreamProcessor& p) mutable {
       p.OnFrame(std::move(in), SteadyNowNs());
     };
-    if (!PostOrWait(*entry, std::move(task))) {
+    if (!PostOrWait(*entry, bytes, std::move(task))) {
       entry->metrics->AddReject("overloaded");
       uint64_t suppressed = 0;
       if (global_log_limiter_.Allow(entry->id + "/overloaded", SteadyNowNs(), &suppressed))
-        spdlog::warn("stream '{}': rejected (overloaded): {} messages queued for its worker{}",
-                     entry->id, config_.stream_queue_frames,
+        spdlog::warn("stream '{}': rejected (overloaded): {} messages ({:.1f} of {:.1f} MiB) queued for its "
+                     "worker{}",
+                     entry->id, entry->queued.load(), entry->queued_bytes.load() / 1048576.0,
+                     entry->QueueCapBytes() / 1048576.0,
                      suppressed ? fmt::format(" ({} more since the last report)", suppressed) : "");
     }
   } else if (auto* d = std::get_if<proto::Description>(&ingest)) {
     auto entry = FindStream(d->info.stream_id);
     if (!entry) entry = CreateStream(d->info.stream_id);
     if (!entry) return;
+    const uint64_t bytes = DescriptionBytes(d->info);
     IngestedDescription desc{d->info, d->epoch};
-    if (!PostOrWait(*entry, [desc = std::move(desc)](StreamProcessor& p) {
+    if (!PostOrWait(*entry, bytes, [desc = std::move(desc)](StreamProcessor& p) {
           p.OnDescription(desc, SteadyNowNs());
         }))
       entry->metrics->AddReject("overloaded");
@@ -535,7 +572,7 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     }
     const uint64_t epoch = end->epoch;
     const uint64_t last = end->last_sequence;
-    if (!PostOrWait(*entry, [epoch, last](StreamProcessor& p) {
+    if (!PostOrWait(*entry, kSmallMessageBytes, [epoch, last](StreamProcessor& p) {
           p.OnEnd(epoch, last, SteadyNowNs());
         }))
       entry->metrics->AddReject("overloaded");
@@ -689,7 +726,11 @@ Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* 
   reply->set_frames_dropped_slow_subscribers(0);  // ZeroMQ PUB drops without telling (publisher.h)
   reply->set_memory_budget_bytes(processor_options_.memory_budget->limit());
   reply->set_memory_reserved_bytes(processor_options_.memory_budget->reserved());
-  for (auto& e : entries) ToWire(e->metrics->Snapshot(), reply->add_streams());
+  for (auto& e : entries) {
+    StreamStatsSnapshot snapshot = e->metrics->Snapshot();
+    snapshot.queue_bytes = e->queued_bytes.load(std::memory_order_relaxed);
+    ToWire(snapshot, reply->add_streams());
+  }
   std::map<std::string, uint64_t> rejects;
   {
     std::lock_guard lock(global_mu_);

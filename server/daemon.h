@@ -21,10 +21,11 @@
 //   Run()'s caller  the io_context: signals and the idle sweep
 //
 // Bounded everywhere: ingest RCVHWM, a per-stream queue of messages waiting
-// for the strand (when full the ingest thread waits up to overload_wait_ms,
-// which holds back the producers; past that: rejected "overloaded"), the
-// publisher queue (beyond:
-// "publish_overflow"), PUB SNDHWM per subscriber, ZMQ_MAXMSGSIZE on ingest
+// for the strand (in messages, and in bytes by the stream's share of the
+// memory budget, memory_budget.h; when full the ingest thread waits up to
+// overload_wait_ms, which holds back the producers; past that: rejected
+// "overloaded"), the publisher queue (beyond: "publish_overflow"), PUB
+// SNDHWM per subscriber, ZMQ_MAXMSGSIZE on ingest
 // (a peer sending more is disconnected by ZeroMQ; it reconnects by itself).
 //
 // Shutdown (signal or RequestStop): the ingest thread reads what is already
@@ -94,10 +95,11 @@ class Daemon {
 
   void IngestLoop();
   void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest);
-  // Posts `task` to the stream's strand, waiting for room as DaemonConfig::
-  // overload_wait_ms says; false when the message must be rejected.
+  // Posts `task`, a message holding `bytes`, to the stream's strand, waiting
+  // for room as DaemonConfig::overload_wait_ms says; false when the message
+  // must be rejected.
   template <typename F>
-  bool PostOrWait(StreamEntry& entry, F&& task);
+  bool PostOrWait(StreamEntry& entry, uint64_t bytes, F&& task);
   void RejectGlobal(const std::string& cause, const std::string& detail, const std::string& stream_id);
   std::shared_ptr<StreamEntry> FindStream(const std::string& id);
   std::shared_ptr<StreamEntry> CreateStream(const std::string& id);

@@ -1,4 +1,4 @@
-// MemoryBudget: the memory mendd lets its streams' sessions hold, in bytes
+// MemoryBudget: the memory mendd lets its streams' sessions and queues hold, in bytes
 // (--max-memory-mb). A session's share is streaming::SessionMemoryBytes, the
 // most its window, models and window solve hold at once: it grows as markers
 // x window and as markers^2 (a 4096-marker stream, the decoder's limit, needs
@@ -7,12 +7,22 @@
 // limit is refused with the reject cause `memory_budget` instead of the
 // daemon being killed for want of memory later.
 //
+// A stream's share also covers its queue (the messages waiting for its
+// worker, --stream-queue frames of them): QueueMemoryBytes at its marker
+// count, held with the session and bounding the bytes its queue may hold.
+// A stream without a session may queue kQueueFloorBytes, outside the budget
+// (its description waits there; at most --max-streams x 256 KiB in all). A
+// window solve still running when its session is dropped keeps the solve's
+// part (a MemoryHold) until it finishes.
+//
 // Thread safety: every method may be called from any thread.
 #ifndef MEND_SERVER_MEMORY_BUDGET_H_
 #define MEND_SERVER_MEMORY_BUDGET_H_
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
+#include <utility>
 
 namespace mend::server {
 
@@ -39,6 +49,52 @@ class MemoryBudget {
   const uint64_t limit_;
   std::atomic<uint64_t> reserved_{0};
 };
+
+// Holds `bytes` of a budget until destroyed (or Reset); movable.
+class MemoryHold {
+ public:
+  MemoryHold() = default;
+  MemoryHold(std::shared_ptr<MemoryBudget> budget, uint64_t bytes)
+      : budget_(std::move(budget)), bytes_(budget_ ? bytes : 0) {}
+  MemoryHold(MemoryHold&& o) noexcept : budget_(std::move(o.budget_)), bytes_(std::exchange(o.bytes_, 0)) {}
+  MemoryHold& operator=(MemoryHold&& o) noexcept {
+    if (this != &o) {
+      Reset();
+      budget_ = std::move(o.budget_);
+      bytes_ = std::exchange(o.bytes_, 0);
+    }
+    return *this;
+  }
+  MemoryHold(const MemoryHold&) = delete;
+  MemoryHold& operator=(const MemoryHold&) = delete;
+  ~MemoryHold() { Reset(); }
+
+  void Reset() {
+    if (budget_ && bytes_ > 0) budget_->Release(bytes_);
+    bytes_ = 0;
+    budget_.reset();
+  }
+  uint64_t bytes() const { return bytes_; }
+
+ private:
+  std::shared_ptr<MemoryBudget> budget_;
+  uint64_t bytes_ = 0;
+};
+
+// What one queued frame of `markers` markers holds: its positions, observed
+// flags and residuals, and the task carrying it (with the allocator's
+// headers). The daemon charges each queued message by what it holds.
+constexpr uint64_t QueuedFrameBytes(int markers) {
+  return 33 * static_cast<uint64_t>(markers < 1 ? 1 : markers) + 512;
+}
+// The bytes a stream's queue of `frames` frames of `markers` markers needs.
+constexpr uint64_t QueueMemoryBytes(int markers, int frames) {
+  return static_cast<uint64_t>(frames < 0 ? 0 : frames) * QueuedFrameBytes(markers);
+}
+// What a stream may queue beyond its share: all it may queue while it has no
+// session (its description, and the frames behind it until the description
+// has started one). At least one frame of the most markers a frame may have.
+inline constexpr uint64_t kQueueFloorBytes = 256 * 1024;
 
 }  // namespace mend::server
 

@@ -74,7 +74,9 @@ struct StreamStatsSnapshot {
   int model_rank = 0;
   uint64_t solves = 0;          // window solves adopted
   uint64_t solves_late = 0;
-  uint64_t memory_bytes = 0;    // the session's share of the memory budget (0: no session)
+  uint64_t memory_bytes = 0;    // the stream's share of the memory budget (0: no session)
+  uint64_t queue_memory_bytes = 0;  // of which its queue's
+  uint64_t queue_bytes = 0;     // waiting in its queue now (set by the daemon's status)
 };
 
 inline uint64_t RejectsOf(const StreamStatsSnapshot& s, const std::string& cause) {

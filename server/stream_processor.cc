@@ -1,5 +1,6 @@
 #include "server/stream_processor.h"
 
+#include <algorithm>
 #include <exception>
 #include <utility>
 
@@ -55,7 +56,8 @@ StreamProcessor::StreamProcessor(std::string stream_id, StreamProcessorOptions o
       log_limiter_(options_.log_interval_ns) {}
 
 StreamProcessor::~StreamProcessor() {
-  if (options_.memory_budget) options_.memory_budget->Release(session_bytes_);
+  const uint64_t share = DropSession();
+  if (options_.memory_budget) options_.memory_budget->Release(share);
 }
 
 void StreamProcessor::OnDescription(const IngestedDescription& d, int64_t now_ns) {
@@ -133,7 +135,16 @@ bool StreamProcessor::StartEpoch(const IngestedDescription& d, int64_t now_ns, D
   return true;
 }
 
-void StreamProcessor::RetireSession() {
+uint64_t StreamProcessor::DropSession() {
+  uint64_t share = std::exchange(session_bytes_, 0);
+  queue_bytes_ = 0;
+  if (solve_in_flight_ && options_.memory_budget) {
+    // Its job holds the window it was given until it finishes and its
+    // ticket goes.
+    const uint64_t keep = std::min(share, solve_bytes_);
+    solve_in_flight_->memory = MemoryHold(options_.memory_budget, keep);
+    share -= keep;
+  }
   solve_in_flight_.reset();
   session_pushed_ = 0;
   if (session_) {
@@ -143,34 +154,42 @@ void StreamProcessor::RetireSession() {
     invalid_before_ += c.invalid_values;
     session_.reset();
   }
-  if (options_.memory_budget) options_.memory_budget->Release(session_bytes_);
-  session_bytes_ = 0;
   ++generation_;
+  return share;
+}
+
+void StreamProcessor::RetireSession() {
+  const uint64_t share = DropSession();
+  if (options_.memory_budget) options_.memory_budget->Release(share);
+  sink_->SetQueueShareBytes(0);
 }
 
 bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   // The old session's share passes to the new one (a reset or a replaced
   // session of the same stream needs what it held, and another stream must
   // not take it in between); only the difference is reserved or given back.
-  const uint64_t held = session_bytes_;
-  session_bytes_ = 0;
-  RetireSession();
-  const uint64_t bytes = streaming::SessionMemoryBytes(info_->marker_count(), session_options_);
+  const uint64_t held = DropSession();
+  const int markers = info_->marker_count();
+  const uint64_t queue = QueueMemoryBytes(markers, options_.queue_frames);
+  const uint64_t bytes = streaming::SessionMemoryBytes(markers, session_options_) + queue;
+  auto refuse = [&](const std::string& cause, const std::string& detail) {
+    sink_->SetQueueShareBytes(0);
+    Reject(cause, detail, now_ns, deltas);
+    state_ = StreamState::kEnded;
+    return false;
+  };
   if (MemoryBudget* budget = options_.memory_budget.get()) {
     if (bytes <= held) {
       budget->Release(held - bytes);
     } else if (!budget->TryReserve(bytes - held)) {
       budget->Release(held);
       const double mib = 1024.0 * 1024.0;
-      Reject("memory_budget",
-             fmt::format("a session of {} markers with a window of {} frames needs about {:.1f} MiB, and the "
-                         "streams' sessions hold {:.1f} of the {:.1f} MiB allowed (--max-memory-mb); stream "
-                         "refused",
-                         info_->marker_count(), session_options_.window_frames, bytes / mib,
-                         budget->reserved() / mib, budget->limit() / mib),
-             now_ns, deltas);
-      state_ = StreamState::kEnded;
-      return false;
+      return refuse("memory_budget",
+                    fmt::format("a stream of {} markers with a window of {} frames needs about {:.1f} MiB ({:.1f} "
+                                "for its queue of {} frames), and the streams hold {:.1f} of the {:.1f} MiB "
+                                "allowed (--max-memory-mb); stream refused",
+                                markers, session_options_.window_frames, bytes / mib, queue / mib,
+                                options_.queue_frames, budget->reserved() / mib, budget->limit() / mib));
     }
   }
   Result<std::unique_ptr<streaming::Session>> made = Status::Internal("no session factory");
@@ -183,13 +202,15 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   }
   if (!made.ok()) {
     if (options_.memory_budget) options_.memory_budget->Release(bytes);
-    Reject("bad_description", "the session refused the stream: " + made.status().ToString(), now_ns,
-           deltas);
-    state_ = StreamState::kEnded;
-    return false;
+    return refuse("bad_description", "the session refused the stream: " + made.status().ToString());
   }
   session_ = std::move(made).value();
-  session_bytes_ = options_.memory_budget ? bytes : 0;
+  queue_bytes_ = queue;  // the queue's bound, with or without a budget
+  if (options_.memory_budget) {
+    session_bytes_ = bytes;
+    solve_bytes_ = streaming::WindowSolveMemoryBytes(markers, session_options_);
+  }
+  sink_->SetQueueShareBytes(queue_bytes_);
   state_ = StreamState::kActive;
   return true;
 }
@@ -577,6 +598,7 @@ void StreamProcessor::Apply(Deltas* d) {
     s.solves = solves_before_ + (c ? c->solves_adopted : 0);
     s.solves_late = solves_late_before_ + (c ? c->solves_late : 0);
     s.memory_bytes = session_bytes_;
+    s.queue_memory_bytes = queue_bytes_;
     decoder_invalid_ += d->invalid_values;
     s.invalid_values = decoder_invalid_ + invalid_before_ + (c ? c->invalid_values : 0);
   });

@@ -74,6 +74,9 @@ struct SolveTicket {
   uint64_t generation = 0;  // the session it belongs to
   uint64_t adopt_at = 0;    // session frames pushed when it is due
   bool failed = false;      // Run() threw: nothing to adopt
+  // Set when its session is dropped while it runs: the budget's share its
+  // window and working memory keep until the ticket goes (StreamProcessor).
+  MemoryHold memory;
 
   void MarkDone() {
     {
@@ -104,6 +107,10 @@ class StreamSink {
   // throws), then ticket->MarkDone(), then OnSolveDone(ticket) on the
   // processor's strand.
   virtual void SubmitSolve(std::shared_ptr<SolveTicket> ticket) = 0;
+  // The bound in bytes of the stream's queue of messages (its part of the
+  // stream's memory budget share; 0 while it has no session): the queue may
+  // hold that much, plus kQueueFloorBytes (memory_budget.h).
+  virtual void SetQueueShareBytes(uint64_t /*bytes*/) {}
 };
 
 using SessionFactory = std::function<Result<std::unique_ptr<streaming::Session>>(
@@ -124,6 +131,10 @@ struct StreamProcessorOptions {
   // streaming::SessionMemoryBytes fits (else the description is rejected
   // `memory_budget`), and gives it back when dropped. Null = no limit.
   std::shared_ptr<MemoryBudget> memory_budget;
+  // Messages the stream's queue may hold (the daemon's --stream-queue): their
+  // bytes at the stream's marker count (QueueMemoryBytes) are reserved with
+  // the session and given to the sink (SetQueueShareBytes). 0 = none.
+  int queue_frames = 0;
 };
 
 struct IngestedDescription {
@@ -162,6 +173,10 @@ class StreamProcessor {
   bool StartEpoch(const IngestedDescription& d, int64_t now_ns, Deltas* deltas);
   bool StartSession(int64_t now_ns, Deltas* deltas);
   void RetireSession();  // drops the session, keeping its counters in the totals
+  // Drops the session as RetireSession does, and returns its share of the
+  // memory budget, less what a window solve still running keeps (its
+  // ticket's MemoryHold, given back when the ticket goes).
+  uint64_t DropSession();
   void PublishDescription(int64_t now_ns);
   // Flushes the sequencer and the session, enters `next` (kEnded, kIdle, or
   // kActive when a new epoch follows at once), applies `deltas` to the metrics
@@ -198,7 +213,9 @@ class StreamProcessor {
   uint64_t epoch_ = 0;
   StreamState state_ = StreamState::kEnded;
   std::unique_ptr<streaming::Session> session_;
-  uint64_t session_bytes_ = 0;  // what session_ holds of options_.memory_budget
+  uint64_t session_bytes_ = 0;  // what session_ and the queue hold of options_.memory_budget
+  uint64_t queue_bytes_ = 0;    // the queue's bound (QueueMemoryBytes; in session_bytes_ with a budget)
+  uint64_t solve_bytes_ = 0;    // of session_bytes_, a running window solve's (WindowSolveMemoryBytes)
   uint64_t generation_ = 0;  // incremented per session created
   uint64_t session_pushed_ = 0;  // frames pushed into the current session
   std::shared_ptr<SolveTicket> solve_in_flight_;

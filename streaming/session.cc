@@ -2014,17 +2014,54 @@ Status SessionOptions::Validate() const {
   return Status::Ok();
 }
 
+namespace {
+
+// The terms of SessionMemoryBytes a window solve holds, in bytes (doubles: no
+// overflow for any marker count the decoder accepts). `heap`: a heap block's
+// header and rounding, per allocation.
+struct SolveMemoryTerms {
+  double chunk = 0;  // one chunk of the window, allocated at full capacity, with its pair sums where it keeps them
+  double model = 0;  // one model: its rankings, reference, mean and (global) basis
+  double job = 0;    // a solve's working memory
+};
+constexpr double kHeapBytes = 32;
+
+SolveMemoryTerms SolveMemoryOf(int markers, const SessionOptions& o) {
+  const double m = std::max(1, markers), w = std::max(1, o.window_frames);
+  const double heap = kHeapBytes;
+  const bool global = o.method == SessionMethod::kGlobal;
+  const double rank = global ? std::max(1, o.max_rank) : 0;
+  const double pairs = m * (m - 1) / 2;
+  SolveMemoryTerms t;
+  t.chunk = sizeof(FrameChunk) + FrameChunk::kCapacity * (24 * m + m) + 4 * heap;
+  if (FrameChunk::KeepsPairSums(markers)) t.chunk += 20 * pairs + 3 * heap;
+  const double ranked = std::min<double>(m - 1, static_cast<double>(kMaxRanked));
+  t.model = sizeof(Model) + m * (4 * ranked + 24 + heap) + 49 * m + 24 * m * rank + 8 * rank * rank + 8 * heap;
+  // The window's pair sums (and a ranking's candidates, while it is sorted:
+  // 4 M); for the global method also the window, its alignment and mask,
+  // soft-impute's iterates (W x 3M each) and its 3M x 3M Gram eigenproblem.
+  t.job = 20 * pairs + 12 * m + 4 * heap;
+  if (global) t.job += 6 * w * 24 * m + 4 * w * m + 3 * 9 * m * m * 8;
+  return t;
+}
+
+// The allocator's slack: fragmentation, and the top of the heap it keeps
+// (glibc's trim threshold and top pad, 128 KiB each).
+size_t WithAllocatorSlack(double bytes) {
+  return static_cast<size_t>(std::min(1.05 * bytes + 256.0 * 1024, 1e18));
+}
+
+}  // namespace
+
 size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
-  // Each term is what SessionImpl and its Job hold at most, in doubles of
-  // bytes (no overflow for any marker count the decoder accepts). `heap`:
-  // a heap block's header and rounding, per allocation.
+  // Each term is what SessionImpl and its Job hold at most.
   const double m = std::max(1, markers), w = std::max(1, o.window_frames), l = std::max(0, o.lookahead_frames);
-  const double k = std::max(1, o.neighbours), heap = 32;
+  const double k = std::max(1, o.neighbours), heap = kHeapBytes;
   const bool global = o.method == SessionMethod::kGlobal;
   const double rank = global ? std::max(1, o.max_rank) : 0;
   const double interval = std::max(1, o.solve_interval_frames);
-  const double pairs = m * (m - 1) / 2;
   const double ring = w + l + 2;  // slots Trim keeps, and the one being pushed
+  const SolveMemoryTerms solve = SolveMemoryOf(markers, o);
   // Ring: every slot's output, states, errors and observed flags (the
   // global method's cached alignment and coefficients too); the slots not yet
   // emitted also hold their input's positions and residuals.
@@ -2032,38 +2069,34 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   if (global) slot += 24 * m + 8 * rank + 2 * heap;
   double bytes = ring * slot + (l + 2) * (24 * m + 8 * m + 2 * heap);
   // Chunks: the window's, the partly filled ones each solve seals, and the
-  // ones a running solve still holds after the session let them go. Each is
-  // allocated at full capacity, with its pair sums where it keeps them.
+  // ones a running solve still holds after the session let them go.
   const double chunks = std::ceil((w + l + interval) / FrameChunk::kCapacity) + std::ceil((w + l) / interval) + 2;
-  double chunk = sizeof(FrameChunk) + FrameChunk::kCapacity * (24 * m + m) + 4 * heap;
-  if (FrameChunk::KeepsPairSums(markers)) chunk += 20 * pairs + 3 * heap;
-  bytes += chunks * chunk;
+  bytes += chunks * solve.chunk;
   // The scan copy (marker-major positions and observed bits).
   bytes += ring * (24 * m + 8 * std::ceil(m / 64));
   // Tracks: two local models each (neighbours, coefficients).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
   // Models: the one in use, one solved and waiting to be adopted, and one
-  // being solved; each its rankings, reference, mean and (global) basis.
-  // The session keeps its own copy of the basis, which it tracks per frame.
-  const double ranked = std::min<double>(m - 1, static_cast<double>(kMaxRanked));
-  const double model = sizeof(Model) + m * (4 * ranked + 24 + heap) + 49 * m + 24 * m * rank +
-                       8 * rank * rank + 8 * heap;
-  bytes += 3 * model + 24 * m * rank + 8 * rank * rank;
-  // The solve's working memory: the window's pair sums (and a ranking's
-  // candidates, while it is sorted: 4 M); for the global method also the
-  // window, its alignment and mask, soft-impute's iterates (W x 3M each) and
-  // its 3M x 3M Gram eigenproblem.
-  double job = 20 * pairs + 12 * m + 4 * heap;
-  if (global) job += 6 * w * 24 * m + 4 * w * m + 3 * 9 * m * m * 8;
-  bytes += job;
+  // being solved. The session keeps its own copy of the basis, which it
+  // tracks per frame.
+  bytes += 3 * solve.model + 24 * m * rank + 8 * rank * rank;
+  bytes += solve.job;
   // A local fit's scratch (its frames' columns, weights, candidates), the
   // gap starts in the lookahead, and the global coefficients' factorisations.
   bytes += ring * (24 * (k + 1) + 80) + std::max(1, o.training_frames) * 24 * (k + 1) + (l + 1) * m * 16;
   if (global) bytes += 4 * (8 * rank * rank + 4 * m) + 4 * 24 * m;
-  // The allocator's slack: fragmentation, and the top of the heap it keeps
-  // (glibc's trim threshold and top pad, 128 KiB each).
-  bytes = 1.05 * bytes + 256.0 * 1024;
-  return static_cast<size_t>(std::min(bytes, 1e18));
+  return WithAllocatorSlack(bytes);
+}
+
+size_t WindowSolveMemoryBytes(int markers, const SessionOptions& o) {
+  // A running solve holds the chunks of the window it was given (the window
+  // and the lookahead, the chunk at each end cut), the model it builds and
+  // its working memory.
+  const double w = std::max(1, o.window_frames), l = std::max(0, o.lookahead_frames);
+  const SolveMemoryTerms solve = SolveMemoryOf(markers, o);
+  const double chunks = std::ceil((w + l) / FrameChunk::kCapacity) + 2;
+  return std::min(WithAllocatorSlack(chunks * solve.chunk + solve.model + solve.job),
+                  SessionMemoryBytes(markers, o));
 }
 
 Result<std::unique_ptr<Session>> Session::Create(const StreamInfo& info, const SessionOptions& options) {

@@ -307,6 +307,11 @@ class Session {
 // its streams with it. An upper bound, within 2x of what a session was
 // measured to hold (tests/streaming/session_memory_test.cc).
 size_t SessionMemoryBytes(int markers, const SessionOptions& options);
+// The part of it a window solve holds while it runs (the chunks of its
+// window, the model it builds, its working memory): what stays in use after
+// the session is dropped, until that solve finishes. At most
+// SessionMemoryBytes.
+size_t WindowSolveMemoryBytes(int markers, const SessionOptions& options);
 
 // Runs a whole recording through a Session the way the daemon does, running
 // each window solve synchronously (deterministic). Output has the input's

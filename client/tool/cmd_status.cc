@@ -98,7 +98,9 @@ int RunStatus(const Args& args) {
            ",\"added_latency\":" + LatencyJson(t.added_latency()) +
            ",\"model_rank\":" + std::to_string(t.model_rank()) +
            ",\"solves\":" + std::to_string(t.solves()) +
-           ",\"memory_bytes\":" + std::to_string(t.memory_bytes()) + "}";
+           ",\"memory_bytes\":" + std::to_string(t.memory_bytes()) +
+           ",\"queue_memory_bytes\":" + std::to_string(t.queue_memory_bytes()) +
+           ",\"queue_bytes\":" + std::to_string(t.queue_bytes()) + "}";
     }
     j += "]}\n";
     std::fputs(j.c_str(), stdout);
@@ -107,7 +109,7 @@ int RunStatus(const Args& args) {
   std::printf("mendd %s, up %.1f s, %llu messages in; rejects without a stream: %s\n",
               s.version().c_str(), s.uptime_ns() / 1e9,
               static_cast<unsigned long long>(s.messages_in()), RejectsText(s.rejects()).c_str());
-  std::printf("sessions' memory: %.1f of %.1f MiB (--max-memory-mb)\n", s.memory_reserved_bytes() / 1048576.0,
+  std::printf("streams' memory: %.1f of %.1f MiB (--max-memory-mb)\n", s.memory_reserved_bytes() / 1048576.0,
               s.memory_budget_bytes() / 1048576.0);
   if (s.streams_size() == 0) std::printf("no streams\n");
   for (const auto& t : s.streams()) {
@@ -133,7 +135,9 @@ int RunStatus(const Args& args) {
     std::printf("  model      global model rank %u (0 unless the method is global), %llu window solves\n",
                 t.model_rank(),
                 static_cast<unsigned long long>(t.solves()));
-    std::printf("  memory     %.1f MiB of the sessions' budget\n", t.memory_bytes() / 1048576.0);
+    std::printf("  memory     %.1f MiB of the budget (%.1f MiB of it for the queue; %.1f MiB queued now)\n",
+                t.memory_bytes() / 1048576.0, t.queue_memory_bytes() / 1048576.0,
+                t.queue_bytes() / 1048576.0);
   }
   return 0;
 }

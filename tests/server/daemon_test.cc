@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <future>
 #include <map>
 #include <set>
 #include <thread>
@@ -29,8 +30,8 @@ class DaemonTest : public ::testing::Test {
     // machine's stall must not end one by the idle timeout first.
     config_.idle_timeout_ms = 60000;
   }
-  void StartDaemon() {
-    daemon_ = std::make_unique<Daemon>(config_);
+  void StartDaemon(SessionFactory factory = DefaultSessionFactory()) {
+    daemon_ = std::make_unique<Daemon>(config_, std::move(factory));
     Status started = daemon_->Start();
     ASSERT_TRUE(started.ok()) << started.ToString();
     thread_ = std::thread([this] { (void)daemon_->Run(false); });
@@ -262,8 +263,9 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
   config_.max_memory_mb = 16;
   auto options = config_.SessionOptionsForRate(100);
   ASSERT_TRUE(options.ok());
-  const uint64_t small = streaming::SessionMemoryBytes(5, *options);
-  ASSERT_LT(small, uint64_t{4} << 20);
+  const uint64_t small_queue = QueueMemoryBytes(5, config_.stream_queue_frames);
+  const uint64_t small = streaming::SessionMemoryBytes(5, *options) + small_queue;
+  ASSERT_LT(small, uint64_t{8} << 20);
   ASSERT_GT(streaming::SessionMemoryBytes(600, *options), uint64_t{16} << 20);
   StartDaemon();
   auto producer = client::Producer::Connect(daemon_->bound_ingest());
@@ -308,6 +310,7 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
     for (const auto& r : st.rejects()) rejects[st.stream_id()][r.cause()] = r.count();
     if (st.stream_id() == "walk") {
       EXPECT_EQ(st.memory_bytes(), small);
+      EXPECT_EQ(st.queue_memory_bytes(), small_queue);
       EXPECT_EQ(st.frames_out(), uint64_t(kFrames));
     }
     if (st.stream_id() == "big") {
@@ -331,6 +334,121 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
   status = control->Status("next");
   ASSERT_TRUE(status.ok());
   EXPECT_EQ(status->memory_reserved_bytes(), small);
+}
+
+// The engine's session, except that its first push waits for `gate`: the
+// stream's worker is stuck there while the test fills the stream's queue.
+class GatedSession : public streaming::Session {
+ public:
+  GatedSession(std::unique_ptr<streaming::Session> inner, std::shared_future<void> gate)
+      : inner_(std::move(inner)), gate_(std::move(gate)) {}
+  Status Push(const streaming::Frame& frame, std::vector<streaming::RepairedFrame>* ready) override {
+    gate_.wait();
+    return inner_->Push(frame, ready);
+  }
+  void Flush(std::vector<streaming::RepairedFrame>* ready) override { inner_->Flush(ready); }
+  void Reset() override { inner_->Reset(); }
+  std::unique_ptr<streaming::WindowSolveJob> TakeWindowSolve() override { return inner_->TakeWindowSolve(); }
+  void AdoptWindowSolve(std::unique_ptr<streaming::WindowSolveJob> job) override {
+    inner_->AdoptWindowSolve(std::move(job));
+  }
+  const streaming::SessionCounters& counters() const override { return inner_->counters(); }
+  const streaming::StreamInfo& info() const override { return inner_->info(); }
+  const streaming::SessionOptions& options() const override { return inner_->options(); }
+  int pending_frames() const override { return inner_->pending_frames(); }
+
+ private:
+  std::unique_ptr<streaming::Session> inner_;
+  std::shared_future<void> gate_;
+};
+
+// A stream's queue holds at most its share of the memory budget in bytes,
+// whatever its frames claim: 300 frames of 2000 markers for a stream
+// described with 5 (each about 66 KB queued; 4096 of them would be 270 MB)
+// while its worker is stuck. What does not fit is rejected `overloaded`, the
+// rest `marker_count` once the worker goes on, and a stream alongside loses
+// nothing.
+TEST_F(DaemonTest, AStreamsQueueHoldsNoMoreBytesThanItsShare) {
+  config_.worker_threads = 2;
+  config_.overload_wait_ms = 100;
+  std::promise<void> open;
+  std::shared_future<void> gate = open.get_future().share();
+  struct Opener {  // opens the gate on every way out of the test
+    std::promise<void>* p;
+    ~Opener() {
+      if (p) p->set_value();
+    }
+  } opener{&open};
+  StartDaemon([gate](const streaming::StreamInfo& info, const streaming::SessionOptions& options)
+                  -> Result<std::unique_ptr<streaming::Session>> {
+    auto made = streaming::Session::Create(info, options);
+    if (!made.ok() || info.stream_id != "slow") return made;
+    return std::unique_ptr<streaming::Session>(new GatedSession(std::move(made).value(), gate));
+  });
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish());
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  ASSERT_TRUE(producer.ok() && sub.ok() && control.ok());
+  Handshake(*producer, *sub, Info("walk", 5), 1);
+  Handshake(*producer, *sub, Info("slow", 5), 1);
+  ASSERT_TRUE(producer->SendFrame("slow", 1, MakeFrame(0, 5)).ok());  // its worker waits in it
+  constexpr int kBig = 300, kWalk = 200;  // kWalk <= kBig
+  for (int q = 0; q < kWalk; ++q) {
+    ASSERT_TRUE(producer->SendFrame("walk", 1, MakeFrame(q, 5)).ok());
+    ASSERT_TRUE(producer->SendFrame("slow", 1, MakeFrame(q + 1, 2000)).ok());
+  }
+  for (int q = kWalk; q < kBig; ++q) ASSERT_TRUE(producer->SendFrame("slow", 1, MakeFrame(q + 1, 2000)).ok());
+
+  const uint64_t cap = QueueMemoryBytes(5, config_.stream_queue_frames) + kQueueFloorBytes;
+  auto slow_stats = [&]() -> mend::v1::StreamStats {
+    auto status = control->Status("slow");
+    EXPECT_TRUE(status.ok()) << status.status().ToString();
+    return status.ok() && status->streams_size() == 1 ? status->streams(0) : mend::v1::StreamStats();
+  };
+  auto rejects_of = [](const mend::v1::StreamStats& st, const std::string& cause) {
+    for (const auto& r : st.rejects())
+      if (r.cause() == cause) return r.count();
+    return uint64_t{0};
+  };
+  // While the worker is stuck: the queue holds what fits, the rest is rejected.
+  mend::v1::StreamStats st;
+  for (int i = 0; i < 500; ++i) {
+    st = slow_stats();
+    if (st.queue_bytes() + rejects_of(st, "overloaded") * QueuedFrameBytes(2000) >=
+        uint64_t{kBig} * QueuedFrameBytes(2000))
+      break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(st.queue_memory_bytes(), QueueMemoryBytes(5, config_.stream_queue_frames));
+  EXPECT_GT(st.queue_bytes(), cap / 2) << st.DebugString();
+  EXPECT_LE(st.queue_bytes(), cap);
+  const uint64_t overloaded = rejects_of(st, "overloaded");
+  EXPECT_EQ(overloaded, kBig - st.queue_bytes() / QueuedFrameBytes(2000));
+  EXPECT_GT(overloaded, uint64_t{kBig} / 2);
+
+  // walk went on meanwhile, complete and in order.
+  std::vector<uint64_t> got;
+  while (got.size() < size_t(kWalk)) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value()) << "timed out after " << got.size() << " frames";
+    const auto* f = (*event)->frame();
+    if (!f) continue;
+    ASSERT_EQ(f->stream_id, "walk");
+    got.push_back(f->frame.input.sequence);
+  }
+  for (int q = 0; q < kWalk; ++q) ASSERT_EQ(got[q], uint64_t(q));
+
+  // The worker goes on: the queued frames are rejected for their shape.
+  open.set_value();
+  opener.p = nullptr;
+  for (int i = 0; i < 500; ++i) {
+    st = slow_stats();
+    if (st.queue_bytes() == 0 && rejects_of(st, "marker_count") + overloaded >= uint64_t{kBig}) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(st.queue_bytes(), 0u);
+  EXPECT_EQ(rejects_of(st, "marker_count") + rejects_of(st, "overloaded"), uint64_t{kBig});
+  EXPECT_EQ(st.frames_in(), 1u);
 }
 
 }  // namespace

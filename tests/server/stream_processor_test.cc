@@ -38,6 +38,8 @@ class RecordingSink : public StreamSink {
     ticket->MarkDone();
     solves.push_back(std::move(ticket));
   }
+  void SetQueueShareBytes(uint64_t bytes) override { queue_shares.push_back(bytes); }
+  std::vector<uint64_t> queue_shares;                 // every SetQueueShareBytes, in order
   bool defer_solves = false;                          // run later, by hand
   std::vector<std::shared_ptr<SolveTicket>> deferred;
   std::vector<uint64_t> FrameSequences() const {
@@ -366,6 +368,45 @@ TEST(StreamProcessor, MemoryBudgetIsHeldThroughResetsAndGivenBackAtTheEnd) {
   fx.processor.OnDescription(Description(2, 2 * kMarkers), 0);
   EXPECT_EQ(fx.Reject("memory_budget"), 1u);
   EXPECT_EQ(opts.memory_budget->reserved(), bytes);
+}
+
+// A stream's share is its session's and its queue's; the queue's part goes to
+// the sink. A window solve still running when its session is dropped keeps
+// its part of the share until its ticket goes, so a stream starting then
+// cannot take memory the solve still holds.
+TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
+  auto opts = Options(50.0);
+  opts.queue_frames = 1000;
+  auto session_options = opts.session_options(kRate);
+  ASSERT_TRUE(session_options.ok());
+  const uint64_t session = streaming::SessionMemoryBytes(kMarkers, *session_options);
+  const uint64_t queue = QueueMemoryBytes(kMarkers, 1000);
+  const uint64_t solve = streaming::WindowSolveMemoryBytes(kMarkers, *session_options);
+  ASSERT_GT(solve, 0u);
+  ASSERT_LT(solve, session);
+  opts.memory_budget = std::make_shared<MemoryBudget>(uint64_t{1} << 30);
+  Fixture fx(opts);
+  fx.sink.defer_solves = true;
+  fx.processor.OnDescription(Description(1), 0);
+  EXPECT_EQ(opts.memory_budget->reserved(), session + queue);
+  EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, session + queue);
+  EXPECT_EQ(fx.metrics->Snapshot().queue_memory_bytes, queue);
+  EXPECT_EQ(fx.sink.queue_shares, std::vector<uint64_t>{queue});
+  uint64_t q = 0;
+  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
+  fx.processor.OnEnd(1, q - 1, 0);
+  EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, 0u);
+  EXPECT_EQ(fx.sink.queue_shares.back(), 0u);
+  EXPECT_EQ(opts.memory_budget->reserved(), solve);  // the solve still runs
+  auto ticket = std::move(fx.sink.deferred.front());
+  fx.sink.deferred.clear();
+  ticket->job->Run();
+  ticket->MarkDone();
+  fx.processor.OnSolveDone(ticket);  // discarded: its session is gone
+  EXPECT_EQ(opts.memory_budget->reserved(), solve);
+  ticket.reset();
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
 }
 
 TEST(StreamProcessor, CountsCaptureTimeGoingBackwards) {

@@ -174,5 +174,22 @@ TEST(SessionMemoryBytes, GrowsWithWindowAndMarkers) {
   EXPECT_GT(SessionMemoryBytes(4096, o), huge);
 }
 
+// A running solve's part: its window's chunks, its model and its working
+// memory; less than the whole session (no ring, scan copy or tracks), and a
+// good part of it at many markers (the pair statistics).
+TEST(WindowSolveMemoryBytes, IsThePartOfTheSessionASolveHolds) {
+  SessionOptions o;
+  for (int markers : {5, 41, 600, 4096}) {
+    const size_t session = SessionMemoryBytes(markers, o), solve = WindowSolveMemoryBytes(markers, o);
+    SCOPED_TRACE(markers);
+    EXPECT_LT(solve, session);
+    EXPECT_GT(solve, session / 5);
+  }
+  EXPECT_GT(WindowSolveMemoryBytes(4096, o), SessionMemoryBytes(4096, o) / 3);
+  const size_t base = WindowSolveMemoryBytes(41, o);
+  o.window_frames *= 2;
+  EXPECT_GT(WindowSolveMemoryBytes(41, o), base + base / 2);
+}
+
 }  // namespace
 }  // namespace mend::streaming
