@@ -318,9 +318,7 @@ Status Daemon::Start() {
                [&]() -> uint64_t {
                  auto o = config_.SessionOptionsForRate(120.0);
                  if (!o.ok()) return 0;
-                 const uint64_t bytes = streaming::SessionMemoryBytes(41, *o) +
-                                        QueueMemoryBytes(41, config_.stream_queue_frames);
-                 return (bytes + (1u << 20) - 1) >> 20;
+                 return (MemoryShareOf(41, *o, processor_options_).total + (1u << 20) - 1) >> 20;
                }());
   if (config_.curve_enabled()) {
     spdlog::info("security: CURVE on every socket (server public key {}), {} client keys, {} admin "

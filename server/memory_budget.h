@@ -7,8 +7,9 @@
 // limit is refused with the reject cause `memory_budget` instead of the
 // daemon being killed for want of memory later.
 //
-// A stream's share also covers its queue (the messages waiting for its
-// worker, --stream-queue frames of them): QueueMemoryBytes at its marker
+// A stream's share (server::MemoryShareOf) also covers the frames mendd
+// holds for it outside the session, and its queue (the messages waiting for
+// its worker, --stream-queue frames of them): QueueMemoryBytes at its marker
 // count, held with the session and bounding the bytes its queue may hold.
 // A stream without a session may queue kQueueFloorBytes, outside the budget
 // (its description waits there; at most --max-streams x 256 KiB in all). A

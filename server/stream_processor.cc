@@ -23,6 +23,15 @@ SessionFactory DefaultSessionFactory() {
   };
 }
 
+StreamMemoryShare MemoryShareOf(int markers, const streaming::SessionOptions& session,
+                                const StreamProcessorOptions& options) {
+  StreamMemoryShare share;
+  share.queue = QueueMemoryBytes(markers, options.queue_frames);
+  const int held = std::max(0, options.reorder_frames) + std::max(0, session.lookahead_frames) + 1;
+  share.total = streaming::SessionMemoryBytes(markers, session) + QueueMemoryBytes(markers, held) + share.queue;
+  return share;
+}
+
 struct StreamProcessor::Deltas {
   uint64_t frames_in = 0;
   uint64_t filled = 0;
@@ -170,8 +179,8 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   // not take it in between); only the difference is reserved or given back.
   const uint64_t held = DropSession();
   const int markers = info_->marker_count();
-  const uint64_t queue = QueueMemoryBytes(markers, options_.queue_frames);
-  const uint64_t bytes = streaming::SessionMemoryBytes(markers, session_options_) + queue;
+  const StreamMemoryShare share = MemoryShareOf(markers, session_options_, options_);
+  const uint64_t bytes = share.total, queue = share.queue;
   auto refuse = [&](const std::string& cause, const std::string& detail) {
     sink_->SetQueueShareBytes(0);
     Reject(cause, detail, now_ns, deltas);

@@ -137,6 +137,18 @@ struct StreamProcessorOptions {
   int queue_frames = 0;
 };
 
+// A stream's share of the memory budget: its session's most
+// (streaming::SessionMemoryBytes), the frames the processor holds besides
+// (the reorder buffer, and the copies it keeps until the session releases
+// them: reorder + lookahead + 1 frames) and its queue's bound
+// (QueueMemoryBytes of options.queue_frames frames), `queue` of the total.
+struct StreamMemoryShare {
+  uint64_t total = 0;
+  uint64_t queue = 0;
+};
+StreamMemoryShare MemoryShareOf(int markers, const streaming::SessionOptions& session,
+                                const StreamProcessorOptions& options);
+
 struct IngestedDescription {
   streaming::StreamInfo info;
   uint64_t epoch = 0;

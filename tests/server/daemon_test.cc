@@ -263,8 +263,12 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
   config_.max_memory_mb = 16;
   auto options = config_.SessionOptionsForRate(100);
   ASSERT_TRUE(options.ok());
+  StreamProcessorOptions processor;  // as the daemon makes them
+  processor.reorder_frames = config_.reorder_frames;
+  processor.queue_frames = config_.stream_queue_frames;
   const uint64_t small_queue = QueueMemoryBytes(5, config_.stream_queue_frames);
-  const uint64_t small = streaming::SessionMemoryBytes(5, *options) + small_queue;
+  const uint64_t small = MemoryShareOf(5, *options, processor).total;
+  ASSERT_GT(small, streaming::SessionMemoryBytes(5, *options) + small_queue);
   ASSERT_LT(small, uint64_t{8} << 20);
   ASSERT_GT(streaming::SessionMemoryBytes(600, *options), uint64_t{16} << 20);
   StartDaemon();

@@ -339,7 +339,8 @@ TEST(StreamProcessor, MemoryBudgetIsHeldThroughResetsAndGivenBackAtTheEnd) {
   auto opts = Options(50.0);
   auto session_options = opts.session_options(kRate);
   ASSERT_TRUE(session_options.ok());
-  const uint64_t bytes = streaming::SessionMemoryBytes(kMarkers, *session_options);
+  const uint64_t bytes = MemoryShareOf(kMarkers, *session_options, opts).total;
+  ASSERT_GT(bytes, streaming::SessionMemoryBytes(kMarkers, *session_options));
   opts.memory_budget = std::make_shared<MemoryBudget>(bytes);
   Fixture fx(opts);
   Fixture other(opts);
@@ -379,8 +380,12 @@ TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   opts.queue_frames = 1000;
   auto session_options = opts.session_options(kRate);
   ASSERT_TRUE(session_options.ok());
-  const uint64_t session = streaming::SessionMemoryBytes(kMarkers, *session_options);
   const uint64_t queue = QueueMemoryBytes(kMarkers, 1000);
+  // The session, the frames the processor holds (reorder 4, lookahead 5, 1).
+  const uint64_t session = streaming::SessionMemoryBytes(kMarkers, *session_options) + QueueMemoryBytes(kMarkers, 10);
+  ASSERT_EQ(session_options->lookahead_frames, 5);
+  EXPECT_EQ(MemoryShareOf(kMarkers, *session_options, opts).total, session + queue);
+  EXPECT_EQ(MemoryShareOf(kMarkers, *session_options, opts).queue, queue);
   const uint64_t solve = streaming::WindowSolveMemoryBytes(kMarkers, *session_options);
   ASSERT_GT(solve, 0u);
   ASSERT_LT(solve, session);
