@@ -423,7 +423,9 @@ TEST_F(BadInput, OversizedMessagesAreRefusedAndTheSenderRecovers) {
 // A description whose session would not fit in --max-memory-mb (4000
 // markers: about 610 MiB of window and pair statistics) is refused each time it
 // comes, and its frames with it; the daemon allocates nothing for it, and the
-// stream that fits goes on untouched.
+// stream that fits goes on untouched. Its 1000 frames (130 KB queued each)
+// pass through the 256 KiB a stream without a session may queue, a frame or
+// two at a time, each counted, none lost as `overloaded`.
 TEST_F(BadInput, DescriptionsBeyondTheMemoryBudgetAreRefusedAndCounted) {
   Start({"--max-memory-mb", "64"});
   streaming::StreamInfo huge;
@@ -436,14 +438,15 @@ TEST_F(BadInput, DescriptionsBeyondTheMemoryBudgetAreRefusedAndCounted) {
   AlongsideGoodStream([&] {
     for (int i = 0; i < 200; ++i) {
       ASSERT_TRUE(bad_->SendDescription(huge, kEpoch).ok());
-      if (i % 20 == 0) {
-        frame.sequence = static_cast<uint64_t>(i);
+      for (int j = 0; j < 5; ++j) {
+        frame.sequence = static_cast<uint64_t>(5 * i + j);
         ASSERT_TRUE(bad_->SendFrame("huge", kEpoch, frame).ok());
       }
     }
   });
   ExpectRejects("huge", "memory_budget", 200);
-  ExpectRejects("huge", "unknown_stream", 10);
+  ExpectRejects("huge", "unknown_stream", 1000);
+  ExpectRejects("huge", "overloaded", 0);
   ExpectLoggedOncePerInterval("stream 'huge': rejected (memory_budget)");
   const auto reply = Status();
   EXPECT_EQ(reply.memory_budget_bytes(), uint64_t{64} << 20);
