@@ -122,7 +122,8 @@ const std::vector<Setting>& Settings() {
                  &DaemonConfig::overload_wait_ms),
       IntSetting("max-streams", "most streams known at once", &DaemonConfig::max_streams),
       IntSetting("max-memory-mb",
-                 "memory the streams' sessions and queues may hold together, MiB (0 = half the physical memory)",
+                 "memory the streams' sessions and queues may hold together, MiB (0 = half the "
+                 "physical memory)",
                  &DaemonConfig::max_memory_mb),
       IntSetting("drain-timeout-ms", "longest shutdown drain before giving up (exit 1)",
                  &DaemonConfig::drain_timeout_ms),

@@ -179,10 +179,11 @@ bool Daemon::PostOrWait(StreamEntry& entry, uint64_t bytes, F&& task) {
   };
   uint64_t progress = all_progress();
   int64_t progress_ns = SteadyNowNs();
-  // A full queue is let drain by a share (1/16, of its messages and bytes) before this thread posts
-  // again, sleeping 250 us between looks: a producer faster than the worker
-  // then wakes this thread once per burst of frames, not once per frame
-  // (every wake-up costs the worker a share of the same 2 cores).
+  // A full queue is let drain by a share (1/16 of its messages and bytes)
+  // before this thread posts again, sleeping 250 us between looks: a producer
+  // faster than the worker then wakes this thread once per burst of frames,
+  // not once per frame (every wake-up costs the worker a share of the same 2
+  // cores).
   const int resume_at = limit - std::max(1, limit / 16);
   for (int spin = 1; !stop_ingest_.load(std::memory_order_relaxed); ++spin) {
     std::this_thread::sleep_for(std::chrono::microseconds(spin == 1 ? 50 : 250));

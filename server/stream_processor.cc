@@ -28,7 +28,8 @@ StreamMemoryShare MemoryShareOf(int markers, const streaming::SessionOptions& se
   StreamMemoryShare share;
   share.queue = QueueMemoryBytes(markers, options.queue_frames);
   const int held = std::max(0, options.reorder_frames) + std::max(0, session.lookahead_frames) + 1;
-  share.total = streaming::SessionMemoryBytes(markers, session) + QueueMemoryBytes(markers, held) + share.queue;
+  share.total =
+      streaming::SessionMemoryBytes(markers, session) + QueueMemoryBytes(markers, held) + share.queue;
   return share;
 }
 
@@ -194,9 +195,9 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
       budget->Release(held);
       const double mib = 1024.0 * 1024.0;
       return refuse("memory_budget",
-                    fmt::format("a stream of {} markers with a window of {} frames needs about {:.1f} MiB ({:.1f} "
-                                "for its queue of {} frames), and the streams hold {:.1f} of the {:.1f} MiB "
-                                "allowed (--max-memory-mb); stream refused",
+                    fmt::format("a stream of {} markers with a window of {} frames needs about {:.1f} "
+                                "MiB ({:.1f} for its queue of {} frames), and the streams hold {:.1f} of "
+                                "the {:.1f} MiB allowed (--max-memory-mb); stream refused",
                                 markers, session_options_.window_frames, bytes / mib, queue / mib,
                                 options_.queue_frames, budget->reserved() / mib, budget->limit() / mib));
     }
