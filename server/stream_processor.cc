@@ -154,6 +154,7 @@ uint64_t StreamProcessor::DropSession() {
     const uint64_t keep = std::min(share, solve_bytes_);
     solve_in_flight_->memory = MemoryHold(options_.memory_budget, keep);
     share -= keep;
+    dropped_solve_ = solve_in_flight_;
   }
   solve_in_flight_.reset();
   session_pushed_ = 0;
@@ -166,6 +167,16 @@ uint64_t StreamProcessor::DropSession() {
   }
   ++generation_;
   return share;
+}
+
+bool StreamProcessor::WaitForDroppedSolve() {
+  std::shared_ptr<SolveTicket> ticket = dropped_solve_.lock();
+  dropped_solve_.reset();
+  if (!ticket || ticket->memory.bytes() == 0) return false;
+  ticket->WaitDone();  // after it, the solve's thread no longer touches the job
+  ticket->job.reset();
+  ticket->memory.Reset();
+  return true;
 }
 
 void StreamProcessor::RetireSession() {
@@ -191,7 +202,8 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   if (MemoryBudget* budget = options_.memory_budget.get()) {
     if (bytes <= held) {
       budget->Release(held - bytes);
-    } else if (!budget->TryReserve(bytes - held)) {
+    } else if (!budget->TryReserve(bytes - held) &&
+               !(WaitForDroppedSolve() && budget->TryReserve(bytes - held))) {
       budget->Release(held);
       const double mib = 1024.0 * 1024.0;
       return refuse("memory_budget",

@@ -34,6 +34,9 @@
 // window solve, if any, and hands it to the sink as a SolveTicket (the sink
 // runs it elsewhere, marks it done and calls OnSolveDone on this processor's
 // strand). A solve returning after its session was replaced is discarded.
+// A solve still running when its session is dropped keeps its part of the
+// memory budget until it finishes (SolveTicket::memory); a new session of the
+// same stream that does not fit without it waits for it.
 // With wait_for_late_solves, a stream whose solve is not back by the frame it
 // is due at waits for it before pushing that frame (only that stream waits),
 // which makes the output a pure function of the input, equal to `mend fill`
@@ -189,6 +192,10 @@ class StreamProcessor {
   // memory budget, less what a window solve still running keeps (its
   // ticket's MemoryHold, given back when the ticket goes).
   uint64_t DropSession();
+  // A new session of this stream does not fit while the solve of the one it
+  // replaces still keeps its part: waits for that solve (only this stream
+  // waits) and frees what it holds. False when there was none.
+  bool WaitForDroppedSolve();
   void PublishDescription(int64_t now_ns);
   // Flushes the sequencer and the session, enters `next` (kEnded, kIdle, or
   // kActive when a new epoch follows at once), applies `deltas` to the metrics
@@ -231,6 +238,7 @@ class StreamProcessor {
   uint64_t generation_ = 0;  // incremented per session created
   uint64_t session_pushed_ = 0;  // frames pushed into the current session
   std::shared_ptr<SolveTicket> solve_in_flight_;
+  std::weak_ptr<SolveTicket> dropped_solve_;  // the last dropped session's, while it runs
   Sequencer sequencer_;
   std::deque<IngestedFrame> in_session_;  // pushed to the session, not yet released
   std::vector<IngestedFrame> released_;   // scratch

@@ -414,6 +414,46 @@ TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   EXPECT_EQ(opts.memory_budget->reserved(), 0u);
 }
 
+// A budget exactly one stream's share: a reset while the stream's solve runs
+// does not fit beside that solve's part, so it waits for the solve (run here
+// on another thread, late) instead of refusing the stream.
+TEST(StreamProcessor, AResetThatNeedsItsRunningSolvesMemoryWaitsForIt) {
+  auto opts = Options(50.0);
+  opts.queue_frames = 100;
+  auto session_options = opts.session_options(kRate);
+  ASSERT_TRUE(session_options.ok());
+  const uint64_t share = MemoryShareOf(kMarkers, *session_options, opts).total;
+  opts.memory_budget = std::make_shared<MemoryBudget>(share);
+  Fixture fx(opts);
+  fx.sink.defer_solves = true;
+  fx.processor.OnDescription(Description(1), 0);
+  uint64_t q = 0;
+  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
+  auto ticket = std::move(fx.sink.deferred.front());
+  fx.sink.deferred.clear();
+  std::thread solver([ticket] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ticket->job->Run();
+    ticket->MarkDone();
+  });
+  fx.processor.OnReset(0);
+  solver.join();
+  EXPECT_EQ(fx.Reject("memory_budget"), 0u);
+  EXPECT_EQ(fx.processor.state(), StreamState::kActive);
+  EXPECT_EQ(ticket->memory.bytes(), 0u);
+  EXPECT_EQ(opts.memory_budget->reserved(), share);
+  for (; q < 420; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  fx.processor.OnEnd(1, q - 1, 0);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), size_t(q));
+  // The new session's own solve, if one was taken, keeps its part until it goes.
+  uint64_t kept = 0;
+  for (const auto& t : fx.sink.deferred) kept += t->memory.bytes();
+  EXPECT_EQ(opts.memory_budget->reserved(), kept);
+  fx.sink.deferred.clear();
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+}
+
 TEST(StreamProcessor, CountsCaptureTimeGoingBackwards) {
   Fixture fx;
   fx.processor.OnDescription(Description(1), 0);
