@@ -331,7 +331,7 @@ TEST(StreamProcessor, ResetFlushesAndKeepsServing) {
   EXPECT_EQ(fx.sink.FrameSequences(), expect);
 }
 
-// A budget exactly one session large: the stream takes all of it, keeps it
+// A budget exactly one stream's share large: the stream takes all of it, keeps it
 // through a reset and a replaced session (no other stream could take it in
 // between), gives it back at its end, and the next epoch takes it again.
 // A second stream finds no room and is refused, counted.
