@@ -16,7 +16,8 @@
 // window solve still running when its session is dropped keeps the solve's
 // part (a MemoryHold) until it finishes.
 //
-// Thread safety: every method may be called from any thread.
+// Thread safety: every MemoryBudget method may be called from any thread; a
+// MemoryHold is one owner's (it may be destroyed on any thread).
 #ifndef MEND_SERVER_MEMORY_BUDGET_H_
 #define MEND_SERVER_MEMORY_BUDGET_H_
 
