@@ -62,10 +62,9 @@ std::string StreamIdOf(const mend::v1::IngestMessage& m) {
   }
 }
 
-// What a queued message other than a frame holds (memory_budget.h).
-constexpr uint64_t kSmallMessageBytes = 512;
+// What a queued description holds (memory_budget.h).
 uint64_t DescriptionBytes(const streaming::StreamInfo& info) {
-  uint64_t bytes = kSmallMessageBytes + info.stream_id.size() + info.source.size() +
+  uint64_t bytes = kQueuedMessageBytes + info.stream_id.size() + info.source.size() +
                    sizeof(streaming::Bone) * info.skeleton.size();
   for (const std::string& label : info.labels) bytes += sizeof(std::string) + label.size() + 16;
   return bytes;
@@ -571,7 +570,7 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     }
     const uint64_t epoch = end->epoch;
     const uint64_t last = end->last_sequence;
-    if (!PostOrWait(*entry, kSmallMessageBytes, [epoch, last](StreamProcessor& p) {
+    if (!PostOrWait(*entry, kQueuedMessageBytes, [epoch, last](StreamProcessor& p) {
           p.OnEnd(epoch, last, SteadyNowNs());
         }))
       entry->metrics->AddReject("overloaded");

@@ -83,11 +83,15 @@ class MemoryHold {
   uint64_t bytes_ = 0;
 };
 
+// What a queued message holds besides its payload: the task carrying it,
+// with the allocator's headers. A description or an end of stream is charged
+// this (plus a description's labels); the daemon charges each queued message
+// by what it holds.
+inline constexpr uint64_t kQueuedMessageBytes = 512;
 // What one queued frame of `markers` markers holds: its positions, observed
-// flags and residuals, and the task carrying it (with the allocator's
-// headers). The daemon charges each queued message by what it holds.
+// flags and residuals, and its message.
 constexpr uint64_t QueuedFrameBytes(int markers) {
-  return 33 * static_cast<uint64_t>(markers < 1 ? 1 : markers) + 512;
+  return 33 * static_cast<uint64_t>(markers < 1 ? 1 : markers) + kQueuedMessageBytes;
 }
 // The bytes a stream's queue of `frames` frames of `markers` markers needs.
 constexpr uint64_t QueueMemoryBytes(int markers, int frames) {

@@ -2094,9 +2094,9 @@ size_t WindowSolveMemoryBytes(int markers, const SessionOptions& o) {
   // its working memory.
   const double w = std::max(1, o.window_frames), l = std::max(0, o.lookahead_frames);
   const SolveMemoryTerms solve = SolveMemoryOf(markers, o);
+  // Each term is one of SessionMemoryBytes's, or less, so this is at most it.
   const double chunks = std::ceil((w + l) / FrameChunk::kCapacity) + 2;
-  return std::min(WithAllocatorSlack(chunks * solve.chunk + solve.model + solve.job),
-                  SessionMemoryBytes(markers, o));
+  return WithAllocatorSlack(chunks * solve.chunk + solve.model + solve.job);
 }
 
 Result<std::unique_ptr<Session>> Session::Create(const StreamInfo& info, const SessionOptions& options) {
