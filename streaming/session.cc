@@ -1065,9 +1065,12 @@ class SessionImpl final : public Session {
   }
   // The frames a fit for the gap [first, back) reads around its frame: a
   // short gap whose return the lookahead sees is fitted on the frames near it
-  // only (SessionOptions::short_gap_fit_frames); 0 = the whole window.
-  int FitSpan(int64_t first, int64_t back) const {
-    return back >= 0 && back - first <= opt_.short_gap_fit_frames ? opt_.quick_fit_frames : 0;
+  // only (SessionOptions::short_gap_fit_frames), and so is the first fit of a
+  // gap whose return it does not see (`gap_start`; causal_gap_fit_frames);
+  // 0 = the whole window.
+  int FitSpan(int64_t first, int64_t back, bool gap_start) const {
+    if (back < 0) return gap_start ? opt_.causal_gap_fit_frames : 0;
+    return back - first <= opt_.short_gap_fit_frames ? opt_.quick_fit_frames : 0;
   }
 
   // The neighbours m is modelled from when missing at t: seen at t and where
@@ -1124,8 +1127,8 @@ class SessionImpl final : public Session {
       ++fits;
       ++counters_.local_fits;
       ++counters_.fits_ahead;
-      const int span = FitSpan(s, back);
-      if (span > 0) ++counters_.short_gap_fits;
+      const int span = FitSpan(s, back, true);
+      if (span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
       LocalModel lm = FitLocal(m, nb, s, span);
       if (!lm.valid) continue;
       tr.ahead = std::move(lm);
@@ -1702,11 +1705,12 @@ class SessionImpl final : public Session {
           ++*fits;
           ++counters_.local_fits;
           if (!full_budget) ++counters_.quick_fits;
-          const int span = FitSpan(tr.last_seen + 1, back);
-          if (full_budget && span > 0) ++counters_.short_gap_fits;
+          const int span = FitSpan(tr.last_seen + 1, back, gap_start);
+          if (full_budget && span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
           candidate = FitLocal(m, nb, t, full_budget ? span : opt_.quick_fit_frames);
-          // A short gap's fit that found too few frames near it (its
-          // neighbours missing there too) falls back to the whole window.
+          // A fit on the frames near its gap (a short gap's, or a predicted
+          // gap's first) that found too few there (the neighbours missing
+          // there too) falls back to the whole window.
           if (full_budget && span > 0 && !candidate.valid) {
             ++*fits;
             ++counters_.local_fits;
@@ -2001,6 +2005,7 @@ Status SessionOptions::Validate() const {
   if (fit_ahead_below < 0) return bad("fit_ahead_below", "must be >= 0");
   if (bridge_without_fit_frames < 0) return bad("bridge_without_fit_frames", "must be >= 0");
   if (short_gap_fit_frames < 0) return bad("short_gap_fit_frames", "must be >= 0");
+  if (causal_gap_fit_frames < 0) return bad("causal_gap_fit_frames", "must be >= 0");
   if (max_refits_per_frame < 0 || max_refits_per_frame > max_fits_per_frame)
     return bad("max_refits_per_frame", "must be in [0, max_fits_per_frame]");
   if (max_rank < 1) return bad("max_rank", "must be >= 1");

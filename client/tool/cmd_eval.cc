@@ -253,6 +253,7 @@ int RunEval(const Args& args) {
     else if (key == "fit_ahead_below") options->fit_ahead_below = static_cast<int>(v);
     else if (key == "bridge_without_fit_frames") options->bridge_without_fit_frames = static_cast<int>(v);
     else if (key == "short_gap_fit_frames") options->short_gap_fit_frames = static_cast<int>(v);
+    else if (key == "causal_gap_fit_frames") options->causal_gap_fit_frames = static_cast<int>(v);
     else if (key == "pose_bandwidth") options->pose_bandwidth = v;
     else if (key == "refit_interval_frames") options->refit_interval_frames = static_cast<int>(v);
     else if (key == "max_rank") options->max_rank = static_cast<int>(v);

@@ -164,7 +164,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   std::vector<RepairedFrame> out;
   out.reserve(4);
   uint64_t published = 0;
-  uint64_t fills[9] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap fits
+  uint64_t fills[10] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap, causal-gap fits
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     double replay_us = 0.0;
@@ -226,6 +226,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     fills[6] += c.quick_fits;
     fills[7] += c.fits_ahead;
     fills[8] += c.short_gap_fits;
+    fills[9] += c.causal_gap_fits;
     (*session)->Reset();
     state.SetIterationTime(replay_us * 1e-6);
   }
@@ -248,6 +249,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   state.counters["quick_fits"] = static_cast<double>(fills[6]) / iterations;
   state.counters["fits_ahead"] = static_cast<double>(fills[7]) / iterations;
   state.counters["short_gap_fits"] = static_cast<double>(fills[8]) / iterations;
+  state.counters["causal_gap_fits"] = static_cast<double>(fills[9]) / iterations;
 }
 
 void BM_SessionPush(benchmark::State& state) {

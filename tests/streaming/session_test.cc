@@ -224,6 +224,37 @@ TEST(Session, ShortGapsSeenEndToEndFitOnTheFramesNearThem) {
   EXPECT_LT(MaxError(truth, full->motion, 5, 300, 310), 1.0);
 }
 
+// A gap whose return the lookahead does not see (predicted; at lookahead 0
+// every gap) fits its first model on the causal_gap_fit_frames frames before
+// it only (counted causal_gap_fits), and on the whole window at its periodic
+// refits: a 5-frame gap fits once, a 30-frame one 3 times (at its start and
+// 10 and 20 frames on). Both are filled to within a millimetre on rigid
+// segments. With the option at 0 the same fits read the whole window.
+TEST(Session, PredictedGapsFitFirstOnTheFramesBeforeThem) {
+  Motion truth = RigidBodies(600, 4, 120.0, 12);
+  Motion input = truth;
+  for (int f = 200; f < 205; ++f) input.observed(f, 1) = false;  // 5 frames
+  for (int f = 300; f < 330; ++f) input.observed(f, 5) = false;  // 30 frames
+  SessionOptions o = Options(0);
+  ASSERT_EQ(o.causal_gap_fit_frames, 120);
+  ASSERT_EQ(o.refit_interval_frames, 10);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->counters.local_fits, 4u);
+  EXPECT_EQ(filled->counters.causal_gap_fits, 2u) << "each gap's first fit";
+  EXPECT_EQ(filled->counters.short_gap_fits, 0u);
+  EXPECT_EQ(filled->counters.quick_fits, 0u);
+  EXPECT_EQ(filled->states[202][1], MarkerState::kPredicted);
+  EXPECT_LT(MaxError(truth, filled->motion, 1, 200, 205), 1.0);
+  EXPECT_LT(MaxError(truth, filled->motion, 5, 300, 330), 1.0);
+  o.causal_gap_fit_frames = 0;
+  auto full = FillByStreaming(input, o);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  EXPECT_EQ(full->counters.local_fits, 4u);
+  EXPECT_EQ(full->counters.causal_gap_fits, 0u);
+  EXPECT_LT(MaxError(truth, full->motion, 5, 300, 330), 1.0);
+}
+
 // A marker with no model is carried with the rigid motion of its
 // carry_neighbours nearest markers. Here its own segment (markers 1-3, within
 // 40 mm of it) stands still while the next segment (markers 4-9, 100-160 mm
@@ -843,6 +874,9 @@ TEST(SessionOptions, ValidateNamesTheBadField) {
   o = SessionOptions();
   o.short_gap_fit_frames = -1;
   EXPECT_NE(o.Validate().message().find("short_gap_fit_frames"), std::string::npos);
+  o = SessionOptions();
+  o.causal_gap_fit_frames = -1;
+  EXPECT_NE(o.Validate().message().find("causal_gap_fit_frames"), std::string::npos);
   o = SessionOptions();
   o.training_frames = 7;
   EXPECT_NE(o.Validate().message().find("training_frames"), std::string::npos);
