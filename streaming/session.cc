@@ -1063,13 +1063,13 @@ class SessionImpl final : public Session {
   bool FitsNoModel(int64_t first, int64_t back) const {
     return back >= 0 && back - first <= opt_.bridge_without_fit_frames;
   }
-  // The frames a fit for the gap [first, back) reads around its frame: a
-  // short gap whose return the lookahead sees is fitted on the frames near it
-  // only (SessionOptions::short_gap_fit_frames), and so is the first fit of a
-  // gap whose return it does not see (`gap_start`; causal_gap_fit_frames);
+  // The frames a fit at t for the gap [first, back) reads around t: a short
+  // gap whose return the lookahead sees is fitted on the frames near it only
+  // (SessionOptions::short_gap_fit_frames), and so is a gap whose return it
+  // does not see, within its first refit interval (causal_gap_fit_frames);
   // 0 = the whole window.
-  int FitSpan(int64_t first, int64_t back, bool gap_start) const {
-    if (back < 0) return gap_start ? opt_.causal_gap_fit_frames : 0;
+  int FitSpan(int64_t first, int64_t back, int64_t t) const {
+    if (back < 0) return t - first < std::max(1, opt_.refit_interval_frames) ? opt_.causal_gap_fit_frames : 0;
     return back - first <= opt_.short_gap_fit_frames ? opt_.quick_fit_frames : 0;
   }
 
@@ -1127,7 +1127,7 @@ class SessionImpl final : public Session {
       ++fits;
       ++counters_.local_fits;
       ++counters_.fits_ahead;
-      const int span = FitSpan(s, back, true);
+      const int span = FitSpan(s, back, s);
       if (span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
       LocalModel lm = FitLocal(m, nb, s, span);
       if (!lm.valid) continue;
@@ -1705,7 +1705,7 @@ class SessionImpl final : public Session {
           ++*fits;
           ++counters_.local_fits;
           if (!full_budget) ++counters_.quick_fits;
-          const int span = FitSpan(tr.last_seen + 1, back, gap_start);
+          const int span = FitSpan(tr.last_seen + 1, back, t);
           if (full_budget && span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
           candidate = FitLocal(m, nb, t, full_budget ? span : opt_.quick_fit_frames);
           // A fit on the frames near its gap (a short gap's, or a predicted

@@ -192,16 +192,18 @@ struct SessionOptions {
   // near the gap have the marker and its neighbours, the whole window is
   // read. 0 = every gap fits on the whole window.
   int short_gap_fit_frames = 10;
-  // The first fit of a gap whose return the lookahead does not see (it is
-  // predicted from the past) reads the frames within this many frames of it
-  // only, as a short gap's fit does (the same count of frames: twice
-  // quick_fit_frames, all of them before the gap); its first periodic refit
-  // (refit_interval_frames later) reads the whole window. Most such gaps are
+  // The fits of a gap whose return the lookahead does not see (it is
+  // predicted from the past) read the frames within this many frames of them
+  // only while the gap is younger than refit_interval_frames, as a short
+  // gap's fit does (the same count of frames: twice quick_fit_frames, all of
+  // them before the gap): its first fit, and refits for a neighbour gone or
+  // back. Its first periodic refit reads the whole window. Most such gaps are
   // over by then: at lookahead 0 every gap is one, flickering markers'
   // included. Over a prediction's first frames the marker's last
   // observations carry most of the fill, as the bridge does for a short gap
-  // (measured at lookahead 0, 10 s window, flicker: 41% of the fits,
-  // docs/cost-rounds.md). 0 = every such gap fits on the whole window.
+  // (measured at lookahead 0, 10 s window, flicker: a third fewer
+  // instructions, 2-3% more error; docs/cost-rounds.md). 0 = every fit reads
+  // the whole window.
   int causal_gap_fit_frames = 120;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
@@ -260,7 +262,7 @@ struct SessionCounters {
   uint64_t quick_fits = 0;        // ... of them quick fits, for want of budget (max_fits_per_frame)
   uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)
   uint64_t short_gap_fits = 0;    // ... of them for a short gap, on the frames near it (short_gap_fit_frames)
-  uint64_t causal_gap_fits = 0;   // ... of them a predicted gap's first, on the frames near it (causal_gap_fit_frames)
+  uint64_t causal_gap_fits = 0;   // ... of them for a young predicted gap, on the frames before it (causal_gap_fit_frames)
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

@@ -225,11 +225,12 @@ TEST(Session, ShortGapsSeenEndToEndFitOnTheFramesNearThem) {
 }
 
 // A gap whose return the lookahead does not see (predicted; at lookahead 0
-// every gap) fits its first model on the causal_gap_fit_frames frames before
-// it only (counted causal_gap_fits), and on the whole window at its periodic
-// refits: a 5-frame gap fits once, a 30-frame one 3 times (at its start and
-// 10 and 20 frames on). Both are filled to within a millimetre on rigid
-// segments. With the option at 0 the same fits read the whole window.
+// every gap) fits on the causal_gap_fit_frames frames before it only while it
+// is younger than the refit interval (counted causal_gap_fits), and on the
+// whole window from its first periodic refit on: a 5-frame gap fits once, a
+// 30-frame one 3 times (at its start and 10 and 20 frames on). Both are
+// filled to within a millimetre on rigid segments. With the option at 0 the
+// same fits read the whole window.
 TEST(Session, PredictedGapsFitFirstOnTheFramesBeforeThem) {
   Motion truth = RigidBodies(600, 4, 120.0, 12);
   Motion input = truth;
