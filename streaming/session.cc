@@ -1708,8 +1708,8 @@ class SessionImpl final : public Session {
           const int span = FitSpan(tr.last_seen + 1, back, t);
           if (full_budget && span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
           candidate = FitLocal(m, nb, t, full_budget ? span : opt_.quick_fit_frames);
-          // A fit on the frames near its gap (a short gap's, or a predicted
-          // gap's first) that found too few there (the neighbours missing
+          // A fit on the frames near its gap (a short gap's, or a young
+          // predicted gap's) that found too few there (the neighbours missing
           // there too) falls back to the whole window.
           if (full_budget && span > 0 && !candidate.valid) {
             ++*fits;

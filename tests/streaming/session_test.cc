@@ -256,6 +256,38 @@ TEST(Session, PredictedGapsFitFirstOnTheFramesBeforeThem) {
   EXPECT_LT(MaxError(truth, full->motion, 5, 300, 330), 1.0);
 }
 
+// Within a predicted gap's first refit interval its refits read the frames
+// before it too: here marker 6, a neighbour of marker 5's model (the same
+// rigid segment), vanishes 3 frames into 5's gap, and 5 refits at once. Fits:
+// marker 5 at 300 and 303 (young, on the frames before) and its periodic
+// refits at 313 and 323 (the whole window); marker 6 at 303 (young), 313 and
+// 323. With the option at 0 the same 7 fits read the whole window.
+TEST(Session, AYoungPredictedGapsRefitForANeighbourGoneReadsTheFramesBeforeIt) {
+  Motion truth = RigidBodies(600, 4, 120.0, 12);
+  Motion input = truth;
+  for (int f = 300; f < 330; ++f) input.observed(f, 5) = false;
+  for (int f = 303; f < 330; ++f) input.observed(f, 6) = false;
+  SessionOptions o = Options(0);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->counters.local_fits, 7u);
+  EXPECT_EQ(filled->counters.causal_gap_fits, 3u) << "5 at 300 and 303, 6 at 303";
+  EXPECT_EQ(filled->counters.quick_fits, 0u);
+  o.causal_gap_fit_frames = 0;
+  auto full = FillByStreaming(input, o);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  EXPECT_EQ(full->counters.causal_gap_fits, 0u);
+  EXPECT_EQ(full->counters.local_fits, 7u);
+  // With two of its four markers gone the segment's rotation is only
+  // partly seen (errors of 10-26 mm), and the fits on the frames before the
+  // gaps miss no more than those on the whole window (measured: 2.4 and 3.3
+  // mm over the young frames against 3.9 and 10.0).
+  EXPECT_LE(MaxError(truth, filled->motion, 5, 300, 313), MaxError(truth, full->motion, 5, 300, 313));
+  EXPECT_LE(MaxError(truth, filled->motion, 6, 303, 313), MaxError(truth, full->motion, 6, 303, 313));
+  EXPECT_LE(MaxError(truth, filled->motion, 5, 300, 330), MaxError(truth, full->motion, 5, 300, 330));
+  EXPECT_LE(MaxError(truth, filled->motion, 6, 303, 330), MaxError(truth, full->motion, 6, 303, 330));
+}
+
 // A marker with no model is carried with the rigid motion of its
 // carry_neighbours nearest markers. Here its own segment (markers 1-3, within
 // 40 mm of it) stands still while the next segment (markers 4-9, 100-160 mm
