@@ -201,9 +201,9 @@ struct SessionOptions {
   // over by then: at lookahead 0 every gap is one, flickering markers'
   // included. Over a prediction's first frames the marker's last
   // observations carry most of the fill, as the bridge does for a short gap
-  // (measured at lookahead 0, 10 s window, flicker: a third fewer
-  // instructions, 2-3% more error; docs/cost-rounds.md). 0 = every fit reads
-  // the whole window.
+  // (measured at lookahead 0, 10 s window, flicker: 38% fewer instructions,
+  // up to 5% more error; docs/cost-rounds.md). 0 = every fit reads the whole
+  // window.
   int causal_gap_fit_frames = 120;
   // A marker predicted from the past only carries the model's miss at its
   // last known frame (continuity), fading towards the model alone as
