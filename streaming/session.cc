@@ -662,6 +662,9 @@ struct Track {
   // FitAhead); taken when that gap starts while its neighbours are usable.
   LocalModel ahead;
   int64_t ahead_at = -1;
+  // First frame of the current run of frames on which the model's refit
+  // waited for the refit budget (GrantRefits); -1: not waiting.
+  int64_t refit_wait_since = -1;
 };
 
 struct Slot {
@@ -710,6 +713,9 @@ class SessionImpl final : public Session {
     next_solve_at_ = opt_.solve_first_frames;
     tracks_.assign(markers_, Track());
     gap_starts_.clear();
+    refit_waiting_.clear();
+    refit_granted_.assign(markers_, 0);
+    refit_reserved_ = 0;
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
     scan_words_ = (markers_ + 63) / 64;
@@ -1092,6 +1098,46 @@ class SessionImpl final : public Session {
            (opt_.refit_interval_frames <= 0 || t - tr.fitted_at < opt_.refit_interval_frames);
   }
 
+  // The refit budget (max_refits_per_frame) goes first to the markers whose
+  // refit waited for it on the frame before, the longest-serving model first:
+  // as many of them as the budget holds are granted a refit on this frame,
+  // and the budget those grants reserve is not spent on other markers' refits
+  // (RefitWaits). In index order alone, the markers first in the stream's
+  // order took the budget whenever more refits were due than it holds (a
+  // burst at a short refit interval) and the last ones waited for as long.
+  void GrantRefits() {
+    std::vector<int>& w = refit_waiting_;
+    std::sort(w.begin(), w.end(), [&](int a, int b) {
+      const int64_t fa = tracks_[a].fitted_at, fb = tracks_[b].fitted_at;
+      return fa != fb ? fa < fb : a < b;
+    });
+    const size_t n = std::min(w.size(), static_cast<size_t>(std::max(0, opt_.max_refits_per_frame)));
+    for (size_t i = 0; i < n; ++i) refit_granted_[w[i]] = 1;
+    refit_reserved_ = static_cast<int>(n);
+    w.clear();
+  }
+
+  // Whether the refit of marker m, which can wait (its model still serves),
+  // waits for the refit budget on this frame, `fits` fits spent so far. A
+  // granted marker takes its grant; the others leave the grants not yet
+  // taken to theirs.
+  bool RefitWaits(int m, int fits) {
+    const bool granted = refit_granted_[m] != 0;
+    if (granted) {
+      refit_granted_[m] = 0;
+      --refit_reserved_;
+    }
+    return fits + (granted ? 0 : refit_reserved_) >= opt_.max_refits_per_frame;
+  }
+
+  // Marker m has been filled (or seen) on this frame: a grant it did not take
+  // goes back to the budget.
+  void ReleaseRefitGrantAfter(int m) {
+    if (m < 0 || !refit_granted_[m]) return;
+    refit_granted_[m] = 0;
+    --refit_reserved_;
+  }
+
   // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
   // local models of gaps that start later in the lookahead, on a frame where
   // more gaps start than it has full fits for, are fitted now, earliest
@@ -1377,11 +1423,14 @@ class SessionImpl final : public Session {
     slot.error_mm = Eigen::VectorXf::Zero(markers_);
     int fits = 0;
     const bool have_prev = InRing(t - 1) && At(t - 1).emitted;
+    GrantRefits();
     for (int m = 0; m < markers_; ++m) {
       Track& tr = tracks_[m];
+      ReleaseRefitGrantAfter(m - 1);
       if (in.observed[m]) {
         tr.ever_seen = true;
         tr.in_gap = false;
+        tr.refit_wait_since = -1;
         tr.predictor = Predictor::kNone;
         tr.last_seen = t;
         ++counters_.marker_observed;
@@ -1409,6 +1458,7 @@ class SessionImpl final : public Session {
       }
       FillMarker(m, t, &fits, &slot);
     }
+    ReleaseRefitGrantAfter(markers_ - 1);
     FitAhead(t, fits);
     slot.emitted = true;
     ++emitted_;
@@ -1641,6 +1691,7 @@ class SessionImpl final : public Session {
 
     Predictor choice = Predictor::kNone;
     bool deferred = false;
+    bool waited = false;  // for the refit budget (RefitWaits)
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
       std::vector<uint8_t> usable;
@@ -1697,8 +1748,14 @@ class SessionImpl final : public Session {
           choice = Predictor::kLocal;
         } else if (near_return && current_usable && !gap_start && !refit_quick) {
           choice = Predictor::kLocal;
-        } else if (can_wait && *fits >= opt_.max_refits_per_frame) {
+        } else if (can_wait && RefitWaits(m, *fits)) {
           choice = Predictor::kLocal;
+          refit_waiting_.push_back(m);
+          if (tr.refit_wait_since < 0) tr.refit_wait_since = t;
+          waited = true;
+          ++counters_.refits_waited;
+          counters_.longest_refit_wait =
+              std::max(counters_.longest_refit_wait, static_cast<uint64_t>(t - tr.refit_wait_since + 1));
         } else if (failed_recently) {
           if (current_usable) choice = Predictor::kLocal;  // keep the model we have
         } else if (quick_budget) {
@@ -1743,6 +1800,7 @@ class SessionImpl final : public Session {
       tr.local = std::move(candidate);
       tr.fitted_at = t;
     }
+    if (!waited) tr.refit_wait_since = -1;
     // The global model fills only when it is the method (kGlobal). It is not
     // the local method's fallback: where no local model can be fitted, a
     // marker carried with its nearest markers misses less (measured: the
@@ -1950,6 +2008,12 @@ class SessionImpl final : public Session {
   };
   std::deque<GapStart> gap_starts_;
   std::vector<uint8_t> ahead_usable_;  // FitAhead's scratch
+  // The refit budget's queue (GrantRefits): the markers whose refit waited
+  // for it this frame, and the grants of this frame (one flag per marker,
+  // and how many are not yet taken).
+  std::vector<int> refit_waiting_;
+  std::vector<uint8_t> refit_granted_;
+  int refit_reserved_ = 0;
   SessionCounters counters_;
   // The sanitised input of the recent frames again, marker-major (3 capacity x
   // M), for the window scans of the local fits: a fit reads its K + 1

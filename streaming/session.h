@@ -160,14 +160,20 @@ struct SessionOptions {
   // quick_fit_frames of the frame being filled only (a cost in proportion:
   // 121 frames scanned against 270 at window 240, lookahead 30), refitted in
   // full on a later frame with budget to spare. Periodic refits run only
-  // while fewer than max_refits_per_frame fits ran. A marker over budget
+  // while fewer than max_refits_per_frame fits ran, and the markers whose
+  // refit waited go first, the longest-serving model first (in the stream's
+  // marker order, the last markers of a burst waited for as long as it
+  // lasted). One refit per frame: where more are due (a burst of 16 markers
+  // refits each every 16 frames instead of 10) its frames fit one model, not
+  // two (measured: the burst p99 at window 240 48 -> 37 us, 2-4% more error
+  // on burst; docs/cost-rounds.md). A marker over budget
   // keeps its current model if it applies, else it is carried with its
   // neighbours for that frame; a frame that needed a quick fit or went over
   // budget is flagged deadline_missed. Markers that vanish together (a burst)
   // then cost a few full fits per frame instead of one fit each at once, at
   // no loss of accuracy measured (see docs/cost-rounds.md).
   int max_fits_per_frame = 3;
-  int max_refits_per_frame = 2;
+  int max_refits_per_frame = 1;
   int max_quick_fits_per_frame = 2;
   int quick_fit_frames = 60;
   // Fits ahead: where more gaps start on one frame than it has full fits for
@@ -263,6 +269,8 @@ struct SessionCounters {
   uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)
   uint64_t short_gap_fits = 0;    // ... of them for a short gap, on the frames near it (short_gap_fit_frames)
   uint64_t causal_gap_fits = 0;   // ... of them for a young predicted gap, on the frames before it (causal_gap_fit_frames)
+  uint64_t refits_waited = 0;     // marker-frames whose refit waited for the refit budget (max_refits_per_frame)
+  uint64_t longest_refit_wait = 0;  // the most frames in a row one marker's refit waited
   uint64_t solves_prepared = 0;
   uint64_t solves_adopted = 0;
   uint64_t solves_late = 0;       // adopted after their scheduled frame

@@ -653,6 +653,42 @@ TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
         << "segment " << s;
 }
 
+// More refits due than the refit budget holds (6 markers gone together, a
+// refit due every 2 frames, 1 refit per frame): the budget goes to the refits
+// that waited, the longest-serving model first, so no marker's refit waits
+// longer than the others' turns. In the stream's marker order the first two
+// markers took every refit and the other four waited for the whole gap (118
+// frames). The fills stay on the rigid segments.
+TEST(Session, RefitsBeyondTheBudgetTakeTurns) {
+  Motion truth = RigidBodies(600, 6, 120.0, 9);
+  Motion input = truth;
+  for (int f = 300; f < 420; ++f)
+    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  SessionOptions o = Options(0);
+  o.refit_interval_frames = 2;
+  o.max_refits_per_frame = 1;
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  const SessionCounters& c = filled->counters;
+  EXPECT_GT(c.refits_waited, 200u) << "3 refits due a frame, 1 taken";
+  EXPECT_LE(c.longest_refit_wait, 6u) << "each marker's turn comes within 6 frames";
+  EXPECT_GE(c.local_fits, 110u) << "a refit on nearly every frame of the gap";
+  // A budget that never runs out: nothing waits. The fills are as close: one
+  // marker is carried on the gap's first frame (6 fits at once, over the fit
+  // budget), a miss that fades within the offset decay (30 frames).
+  o.max_fits_per_frame = 12;
+  o.max_refits_per_frame = 12;
+  auto ample = FillByStreaming(input, o);
+  ASSERT_TRUE(ample.ok());
+  EXPECT_EQ(ample->counters.refits_waited, 0u);
+  EXPECT_EQ(ample->counters.longest_refit_wait, 0u);
+  for (int s = 0; s < 6; ++s) {
+    EXPECT_LT(MaxError(truth, filled->motion, 4 * s + 1, 360, 420), 0.5) << "segment " << s;
+    EXPECT_LT(MaxError(truth, filled->motion, 4 * s + 1, 300, 420), MaxError(truth, ample->motion, 4 * s + 1, 300, 420) + 3.0)
+        << "segment " << s;
+  }
+}
+
 // A model that still applies is not refitted mid-gap when the lookahead sees
 // the marker back within the refit interval, though a better-ranked neighbour
 // is back (in flicker, the neighbours' own gaps would otherwise refit it every
