@@ -165,8 +165,8 @@ struct SessionOptions {
   // marker order, the last markers of a burst waited for as long as it
   // lasted). One refit per frame: where more are due (a burst of 16 markers
   // refits each every 16 frames instead of 10) its frames fit one model, not
-  // two (measured: the burst p99 at window 240 48 -> 37 us, 2-4% more error
-  // on burst; docs/cost-rounds.md). A marker over budget
+  // two (measured on burst: 23% fewer instructions, the p99 at window 240
+  // 75 -> 48 us, up to 4% more error; docs/cost-rounds.md). A marker over budget
   // keeps its current model if it applies, else it is carried with its
   // neighbours for that frame; a frame that needed a quick fit or went over
   // budget is flagged deadline_missed. Markers that vanish together (a burst)

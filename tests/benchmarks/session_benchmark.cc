@@ -164,7 +164,8 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   std::vector<RepairedFrame> out;
   out.reserve(4);
   uint64_t published = 0;
-  uint64_t fills[10] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap, causal-gap fits
+  uint64_t fills[11] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap, causal-gap fits; refits waited
+  uint64_t longest_wait = 0;
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     double replay_us = 0.0;
@@ -227,6 +228,8 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     fills[7] += c.fits_ahead;
     fills[8] += c.short_gap_fits;
     fills[9] += c.causal_gap_fits;
+    fills[10] += c.refits_waited;
+    longest_wait = std::max(longest_wait, c.longest_refit_wait);
     (*session)->Reset();
     state.SetIterationTime(replay_us * 1e-6);
   }
@@ -250,6 +253,8 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   state.counters["fits_ahead"] = static_cast<double>(fills[7]) / iterations;
   state.counters["short_gap_fits"] = static_cast<double>(fills[8]) / iterations;
   state.counters["causal_gap_fits"] = static_cast<double>(fills[9]) / iterations;
+  state.counters["refits_waited"] = static_cast<double>(fills[10]) / iterations;
+  state.counters["longest_refit_wait"] = static_cast<double>(longest_wait);
 }
 
 void BM_SessionPush(benchmark::State& state) {
