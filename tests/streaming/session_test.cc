@@ -59,6 +59,15 @@ SessionOptions Options(int lookahead) {
   return o;
 }
 
+// `truth` (6 segments) with one marker of each segment, 4 s + 1, missing on
+// frames 300-419: 6 markers vanishing together.
+Motion OneMarkerPerSegmentGone(const Motion& truth) {
+  Motion input = truth;
+  for (int f = 300; f < 420; ++f)
+    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;
+  return input;
+}
+
 double MaxError(const Motion& truth, const Motion& filled, int marker, int from, int to) {
   double worst = 0;
   for (int f = from; f < to; ++f)
@@ -604,9 +613,7 @@ TEST(Session, LongBridgeDoesNotCarryTheResidualStepAcrossTheGap) {
 // sub-millimetre on rigid segments.
 TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
   Motion truth = RigidBodies(600, 6, 120.0, 9);
-  Motion input = truth;
-  for (int f = 300; f < 420; ++f)
-    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  Motion input = OneMarkerPerSegmentGone(truth);
   SessionOptions o = Options(0);
   o.max_fits_per_frame = 2;
   o.max_refits_per_frame = 1;
@@ -661,9 +668,7 @@ TEST(Session, MarkersVanishingTogetherStayWithinTheFitBudget) {
 // frames). The fills stay on the rigid segments.
 TEST(Session, RefitsBeyondTheBudgetTakeTurns) {
   Motion truth = RigidBodies(600, 6, 120.0, 9);
-  Motion input = truth;
-  for (int f = 300; f < 420; ++f)
-    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  Motion input = OneMarkerPerSegmentGone(truth);
   SessionOptions o = Options(0);
   o.refit_interval_frames = 2;
   o.max_refits_per_frame = 1;
@@ -722,9 +727,7 @@ TEST(Session, ModelIsNotRefittedMidGapWhenTheReturnIsNear) {
 // marker carried).
 TEST(Session, GapsSeenInTheLookaheadAreFittedOnTheFramesBefore) {
   Motion truth = RigidBodies(600, 6, 120.0, 9);
-  Motion input = truth;
-  for (int f = 300; f < 420; ++f)
-    for (int s = 0; s < 6; ++s) input.observed(f, 4 * s + 1) = false;  // 6 markers, one per segment
+  Motion input = OneMarkerPerSegmentGone(truth);
   struct Run {
     uint64_t fits_on_first = 0, quick = 0, ahead = 0;
     int flagged_near = 0;
