@@ -28,6 +28,8 @@
 // BM_RecordingReplay: the bundled 41-marker CMU recording 85_02.c3d (120 Hz)
 // with a seeded occlusion protocol cut in, at the daemon's default timing
 // (window 10 s) and at window 240, lookahead 0 and 250 ms.
+// BM_RecordingReplayPaced: the same at the recording's rate (frames 1 / 120 s
+// apart, as from a capture system), window 240, lookahead 250 ms.
 // BM_WindowSolve: one background window solve.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
@@ -147,7 +149,7 @@ double Quantile(std::vector<double>* v, double q) {
 // Replays `motion` through a fresh session once per iteration; see the file
 // comment for what is timed and reported.
 void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptions& options,
-               bool background) {
+               bool background, bool paced = false) {
   StreamInfo info{"bench", "", motion.labels, motion.rate_hz, motion.skeleton};
   auto session = Session::Create(info, options);
   if (!session.ok()) {
@@ -171,7 +173,13 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     double replay_us = 0.0;
     bool in_flight = false;
     uint64_t adopt_at = 0;
+    const Clock::time_point replay_start = Clock::now();
+    size_t index = 0;
     for (const Frame& frame : frames) {
+      if (paced)  // untimed: the frame's time in the recording, as a capture system sends it
+        std::this_thread::sleep_until(replay_start + std::chrono::duration_cast<Clock::duration>(
+                                                          std::chrono::duration<double>(double(index) / motion.rate_hz)));
+      ++index;
       out.clear();
       if (background && in_flight && frame.sequence >= adopt_at) {  // untimed wait, see file comment
         if (auto done = solver->WaitDone()) (*session)->AdoptWindowSolve(std::move(done));
@@ -279,8 +287,9 @@ BENCHMARK(BM_SessionPush)
 
 // 85_02.c3d with a protocol cut in (seed 1). range(0): protocol index
 // (short, long, burst, edge, flicker); range(1): window frames; range(2):
-// lookahead frames; range(3): solves mode.
-void BM_RecordingReplay(benchmark::State& state) {
+// lookahead frames; range(3): solves mode. `paced`: frames at the
+// recording's rate (BM_RecordingReplayPaced).
+void RecordingReplay(benchmark::State& state, bool paced) {
   static Result<Motion> truth = client::ReadMotion(std::string(MEND_SOURCE_DIR) + "/data/85_02.c3d");
   if (!truth.ok()) {
     state.SkipWithError(truth.status().message().c_str());
@@ -299,11 +308,28 @@ void BM_RecordingReplay(benchmark::State& state) {
   o.lookahead_frames = static_cast<int>(state.range(2));
   state.SetLabel(std::string(OcclusionProtocolName(protocol)) + ", " +
                  std::to_string(cut.marker_count()) + " markers, " + std::to_string(cut.frame_count()) + " frames");
-  RunReplay(state, cut, o, state.range(3) != 0);
+  RunReplay(state, cut, o, state.range(3) != 0, paced);
 }
+
+void BM_RecordingReplay(benchmark::State& state) { RecordingReplay(state, false); }
 BENCHMARK(BM_RecordingReplay)
     ->ArgNames({"protocol", "window", "lookahead", "solves"})
     ->ArgsProduct({{0, 1, 2, 4}, {240, 1200}, {0, 30}, {0, 1}})
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond);
+
+// The same replay at the recording's rate (120 Hz, 6.75 s a replay, one
+// iteration), as mendd sees frames from a capture system: the engine idles
+// between frames, and a window solve on the other core (solves:1) overlaps
+// the one or two frames its milliseconds span, not up to the 30 frames of its
+// adoption delay as at full speed.
+// Compare solves:1 with solves:0 here, not with the full-speed rows: idle
+// between frames, each frame finds colder caches.
+void BM_RecordingReplayPaced(benchmark::State& state) { RecordingReplay(state, true); }
+BENCHMARK(BM_RecordingReplayPaced)
+    ->ArgNames({"protocol", "window", "lookahead", "solves"})
+    ->ArgsProduct({{0, 1, 2, 4}, {240}, {30}, {0, 1}})
+    ->Iterations(1)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);
 
