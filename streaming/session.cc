@@ -1669,10 +1669,20 @@ class SessionImpl final : public Session {
     int n = 0;
     for (int k : probe) {
       Vector3d a, am, b, bp, c;
-      if (!KnownAt(k, t - 1, &a) || !KnownAt(k, t - 2, &am) || !KnownAt(k, back, &b) || !KnownAt(k, back + 1, &bp) ||
-          !KnownAt(k, mid, &c))
+      if (!KnownAt(k, t - 1, &a) || !KnownAt(k, t - 2, &am) || !KnownAt(k, back, &b) || !KnownAt(k, mid, &c))
         continue;
-      sum += (Hermite(a, a - am, b, bp - b, double(back - (t - 1)), double(mid - (t - 1))) - c).norm();
+      // The step at the return: from the frame after it where the lookahead
+      // holds one, else from the frame before it (the probes are seen
+      // throughout the span). The return is usually the newest frame when
+      // the lookahead first sees it, and that is when this runs.
+      Vector3d step;
+      if (KnownAt(k, back + 1, &bp))
+        step = bp - b;
+      else if (opt_.bridge_span_difficulty && KnownAt(k, back - 1, &bp))
+        step = b - bp;
+      else
+        continue;
+      sum += (Hermite(a, a - am, b, step, double(back - (t - 1)), double(mid - (t - 1))) - c).norm();
       ++n;
     }
     return n ? sum / n : 0.0;
@@ -1835,7 +1845,20 @@ class SessionImpl final : public Session {
             probe_markers = lm.neighbours;
           else
             NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
-          tr.plain_miss = std::max(Backtest(Predictor::kNone, lm, m, t, h), PlainMissNow(probe_markers, t, back));
+          const double plain_then = Backtest(Predictor::kNone, lm, m, t, h);
+          const double plain_now = PlainMissNow(probe_markers, t, back);
+          tr.plain_miss = std::max(plain_then, plain_now);
+          // A span harder to interpolate than the marker's own history
+          // (its neighbours' plain miss over this very span above the
+          // marker's backtested one: the body moves faster now) is harder
+          // for the model's bridge too, by the same ratio: the backtest
+          // measured both on easier spans. Scaling both keeps the fusion's
+          // balance where it was measured; without it the span's difficulty
+          // raised the plain miss alone and pushed the fusion towards the
+          // model exactly where the model's miss was most understated.
+          if (opt_.bridge_span_difficulty && std::isfinite(plain_then) && plain_then > 0 &&
+              std::isfinite(tr.model_miss) && plain_now > plain_then)
+            tr.model_miss *= plain_now / plain_then;
           tr.decided_back = back;
         }
         const double em = std::isfinite(tr.model_miss) ? tr.model_miss : 1e3;

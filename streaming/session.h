@@ -235,6 +235,19 @@ struct SessionOptions {
   // along its chord, at nearly the one-frame difference's noise (measured on
   // flicker: 85_02 1.12 -> 0.83 mm, below the cubic spline; docs/accuracy-rounds.md).
   int bridge_step_frames = 4;
+  // A bridge's fusion weighs the model's bridge and plain interpolation by
+  // their backtested misses on the marker's own history. Where its
+  // neighbours' plain interpolation over the gap's very span misses by more
+  // than the marker's did in the backtest (the body moves faster now), the
+  // model's backtested miss is scaled up by that ratio too, as the plain
+  // one already was: both the fill's balance and its error estimate then
+  // hold for the harder span (measured at lookahead 250 ms: flicker 5-14%
+  // less error on six recordings of seven, short's estimates covering 84-96%
+  // of its fills instead of 68-87%; docs/accuracy-rounds.md). false gives the output
+  // before, to the byte: the neighbours' miss was then measured only where
+  // the lookahead held the frame after the return, so never for a gap whose
+  // return is the newest frame.
+  bool bridge_span_difficulty = true;
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

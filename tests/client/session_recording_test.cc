@@ -2,7 +2,8 @@
 // cut in (40% of the markers vanish together, 3 times), replayed frame by
 // frame as mendd runs it, window solves adopted on schedule: its fit budget,
 // and its fills' steps from frame to frame; and with the `long` cut, what the
-// local method does where no local model can be fitted.
+// local method does where no local model can be fitted; with `short` and
+// `flicker`, how a bridge weighs a span harder than the marker's history.
 #include <algorithm>
 #include <cstdio>
 #include <string>
@@ -200,6 +201,71 @@ TEST(SessionOnRecording, WithoutALocalModelAMarkerIsCarriedNotTakenFromTheGlobal
   ASSERT_GT(n, 0);
   EXPECT_LT(sum / n, 30.0);
   EXPECT_LT(worst, 250.0);
+}
+
+// What a fill misses on the cut marker-frames of `cut`, and the share of them
+// whose miss is within the error estimate published for them.
+struct FillScore {
+  double mean_mm = 0;
+  double covered = 0;
+};
+FillScore Score(const Motion& truth, const Motion& cut, const streaming::StreamFillResult& filled) {
+  FillScore s;
+  int n = 0, within = 0;
+  for (int t = 0; t < cut.frame_count(); ++t)
+    for (int m = 0; m < cut.marker_count(); ++m) {
+      if (cut.observed(t, m) || !truth.observed(t, m)) continue;
+      const double e = (filled.motion.position_mm.row(t).segment<3>(3 * m) -
+                        truth.position_mm.row(t).segment<3>(3 * m)).norm();
+      s.mean_mm += e;
+      within += e <= filled.error_mm(t, m) ? 1 : 0;
+      ++n;
+    }
+  if (n > 0) {
+    s.mean_mm /= n;
+    s.covered = double(within) / n;
+  }
+  return s;
+}
+
+// A bridge's model-guided part is weighed, and its error estimated, by a
+// backtest on the marker's own history. In the jumps and the twist of 85_02
+// the 0.25 s gaps of `short` fall where the body moves faster than in most of
+// that history, and the backtest understated the bridge's miss: a third of
+// the fills were off by more than their estimate. The neighbours' plain
+// interpolation over the gap's own span says how much harder it is, and the
+// model's backtested miss is scaled by that too (SessionOptions::
+// bridge_span_difficulty); where the return is the newest frame, as it is for
+// these gaps when the lookahead first sees it, that span was not measured at
+// all before. The fills stay what they were (both misses scale alike), the
+// estimates cover four fills in five, and on `flicker`, whose returns the
+// lookahead sees earlier, the fusion leans less on the model where the span
+// is hard, and misses less.
+TEST(SessionOnRecording, BridgeEstimatesHoldWhereTheSpanIsHarderThanTheMarkersHistory) {
+  Motion truth;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  SessionOptions on;
+  ASSERT_NO_FATAL_FAILURE(EvalOptions(truth.rate_hz, &on));
+  ASSERT_TRUE(on.bridge_span_difficulty);
+  SessionOptions off = on;
+  off.bridge_span_difficulty = false;
+  for (uint64_t seed : {1, 2, 3}) {
+    Motion cut;
+    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kShort, seed, &cut));
+    auto a = streaming::FillByStreaming(cut, on);
+    auto b = streaming::FillByStreaming(cut, off);
+    ASSERT_TRUE(a.ok() && b.ok());
+    const FillScore with = Score(truth, cut, *a), without = Score(truth, cut, *b);
+    EXPECT_NEAR(with.mean_mm, without.mean_mm, 0.01 * without.mean_mm) << "short, seed " << seed;
+    EXPECT_GE(with.covered, 0.8) << "short, seed " << seed;
+    EXPECT_LT(without.covered, 0.75) << "short, seed " << seed;  // what it was
+
+    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kFlicker, seed, &cut));
+    a = streaming::FillByStreaming(cut, on);
+    b = streaming::FillByStreaming(cut, off);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_LT(Score(truth, cut, *a).mean_mm, 0.97 * Score(truth, cut, *b).mean_mm) << "flicker, seed " << seed;
+  }
 }
 
 }  // namespace
