@@ -52,6 +52,35 @@ void EvalOptions(double rate_hz, SessionOptions* out) {
   *out = *options;
 }
 
+// What a fill misses on the cut marker-frames of `cut` (on average and at
+// worst), and the share of them whose miss is within the error estimate
+// published for them.
+struct FillScore {
+  int cut = 0;  // cut marker-frames scored
+  double mean_mm = 0;
+  double worst_mm = 0;
+  double covered = 0;
+};
+FillScore Score(const Motion& truth, const Motion& cut, const streaming::StreamFillResult& filled) {
+  FillScore s;
+  int within = 0;
+  for (int t = 0; t < cut.frame_count(); ++t)
+    for (int m = 0; m < cut.marker_count(); ++m) {
+      if (cut.observed(t, m) || !truth.observed(t, m)) continue;
+      const double e = (filled.motion.position_mm.row(t).segment<3>(3 * m) -
+                        truth.position_mm.row(t).segment<3>(3 * m)).norm();
+      s.mean_mm += e;
+      s.worst_mm = std::max(s.worst_mm, e);
+      within += e <= filled.error_mm(t, m) ? 1 : 0;
+      ++s.cut;
+    }
+  if (s.cut > 0) {
+    s.mean_mm /= s.cut;
+    s.covered = double(within) / s.cut;
+  }
+  return s;
+}
+
 // A frame where no gap starts refits at most max_refits_per_frame local
 // models (fits ahead for later gaps aside). In particular the markers of a
 // burst, whose neighbours a solve adopted mid-gap ranks differently, keep
@@ -187,45 +216,10 @@ TEST(SessionOnRecording, WithoutALocalModelAMarkerIsCarriedNotTakenFromTheGlobal
   EXPECT_EQ(filled->counters.global_fills, 0u);
   EXPECT_GT(filled->counters.hold_fills, 0u);
   EXPECT_GT(filled->counters.local_fills, filled->counters.hold_fills);
-  double sum = 0, worst = 0;
-  int n = 0;
-  for (int t = 0; t < cut.frame_count(); ++t)
-    for (int m = 0; m < cut.marker_count(); ++m) {
-      if (cut.observed(t, m) || !truth.observed(t, m)) continue;
-      const double e = (filled->motion.position_mm.row(t).segment<3>(3 * m) -
-                        truth.position_mm.row(t).segment<3>(3 * m)).norm();
-      sum += e;
-      worst = std::max(worst, e);
-      ++n;
-    }
-  ASSERT_GT(n, 0);
-  EXPECT_LT(sum / n, 30.0);
-  EXPECT_LT(worst, 250.0);
-}
-
-// What a fill misses on the cut marker-frames of `cut`, and the share of them
-// whose miss is within the error estimate published for them.
-struct FillScore {
-  double mean_mm = 0;
-  double covered = 0;
-};
-FillScore Score(const Motion& truth, const Motion& cut, const streaming::StreamFillResult& filled) {
-  FillScore s;
-  int n = 0, within = 0;
-  for (int t = 0; t < cut.frame_count(); ++t)
-    for (int m = 0; m < cut.marker_count(); ++m) {
-      if (cut.observed(t, m) || !truth.observed(t, m)) continue;
-      const double e = (filled.motion.position_mm.row(t).segment<3>(3 * m) -
-                        truth.position_mm.row(t).segment<3>(3 * m)).norm();
-      s.mean_mm += e;
-      within += e <= filled.error_mm(t, m) ? 1 : 0;
-      ++n;
-    }
-  if (n > 0) {
-    s.mean_mm /= n;
-    s.covered = double(within) / n;
-  }
-  return s;
+  const FillScore score = Score(truth, cut, *filled);
+  ASSERT_GT(score.cut, 0);
+  EXPECT_LT(score.mean_mm, 30.0);
+  EXPECT_LT(score.worst_mm, 250.0);
 }
 
 // A bridge's model-guided part is weighed, and its error estimated, by a
