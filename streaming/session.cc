@@ -665,6 +665,31 @@ struct Track {
   // First frame of the current run of frames on which the model's refit
   // waited for the refit budget (GrantRefits); -1: not waiting.
   int64_t refit_wait_since = -1;
+  // Bumped whenever `local` is replaced: what ReturnSide was computed with.
+  uint64_t local_version = 0;
+  // The return side of the marker's bridge (BridgeWith): the residual at
+  // the return `back` and its step there, for plain interpolation [0] and
+  // for the local model of version `version` [1]. Both depend only on the
+  // model and on observations at and after `back`, which do not change once
+  // they arrived, so they are kept for the gap's later frames once the step
+  // had all its frames (bridge_step_frames). back -1: nothing kept.
+  struct ReturnSide {
+    int64_t back = -1;
+    uint64_t version = 0;
+    Vector3d r1 = Vector3d::Zero(), v1 = Vector3d::Zero();
+  };
+  mutable ReturnSide return_side[2];
+  // The published side of the bridge: the residuals the step at t - 1 read
+  // (at newest, newest - 1, ...; EndStep), for the same two predictors. The
+  // next frame's step reads the same frames but its newest, and published
+  // values do not change, so only the newest is computed then.
+  struct PublishedRun {
+    int64_t newest = -1;
+    uint64_t version = 0;
+    int count = 0;
+    Vector3d r[5];
+  };
+  mutable PublishedRun published_run[2];
 };
 
 struct Slot {
@@ -1622,14 +1647,54 @@ class SessionImpl final : public Session {
   // trajectory at t-1 (value and step) to the observation at back (value and
   // step), so the fill meets both sides without a jump. False if p cannot
   // predict at t-1, t or back.
+  // The return side (residual and step at `back`) is computed once per gap
+  // and model, when its step has all its frames (Track::ReturnSide).
   bool BridgeWith(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t back, Vector3d* value) const {
     Vector3d r0, r1, pt;
-    if (!ResidualAt(p, lm, m, t - 1, &r0) || !ResidualAt(p, lm, m, back, &r1) || !PredictAt(p, lm, m, t, &pt))
-      return false;
+    if (!ResidualAt(p, lm, m, t - 1, &r0)) return false;
+    const Track& tr = tracks_[m];
+    const int keep = p == Predictor::kNone ? 0 : (p == Predictor::kLocal && &lm == &tr.local ? 1 : -1);
+    Track::ReturnSide* kept = keep >= 0 ? &tr.return_side[keep] : nullptr;
+    const bool have_kept = kept && kept->back == back && (keep == 0 || kept->version == tr.local_version);
+    Vector3d v1;
+    bool have_v1 = true;
+    if (have_kept) {
+      r1 = kept->r1;
+      v1 = kept->v1;
+    } else {
+      if (!ResidualAt(p, lm, m, back, &r1)) return false;
+      int known = 0;
+      have_v1 = EndStep(p, lm, m, back, +1, &v1, &r1, &known);
+      if (kept && have_v1 && known == opt_.bridge_step_frames) {
+        kept->back = back;
+        kept->version = tr.local_version;
+        kept->r1 = r1;
+        kept->v1 = v1;
+      }
+    }
+    if (!PredictAt(p, lm, m, t, &pt)) return false;
     const double h = double(back - (t - 1));
-    Vector3d v0, v1;
-    if (!EndStep(p, lm, m, t - 1, -1, &v0)) v0 = (r1 - r0) / h;
-    if (!EndStep(p, lm, m, back, +1, &v1)) v1 = (r1 - r0) / h;
+    Vector3d v0;
+    Track::PublishedRun* run = keep >= 0 ? &tr.published_run[keep] : nullptr;
+    if (run) {
+      const int most = opt_.bridge_step_frames;  // at most 5 (Validate)
+      Vector3d r[5];
+      int known = 0;
+      r[known++] = r0;
+      if (run->newest == t - 2 && (keep == 0 || run->version == tr.local_version)) {
+        for (int i = 0; i < run->count && known < most; ++i) r[known++] = run->r[i];
+      } else {
+        while (known < most && ResidualAt(p, lm, m, t - 1 - known, &r[known])) ++known;
+      }
+      run->newest = t - 1;
+      run->version = tr.local_version;
+      run->count = known;
+      for (int i = 0; i < known; ++i) run->r[i] = r[i];
+      if (!StepOf(r, known, -1, &v0)) v0 = (r1 - r0) / h;
+    } else if (!EndStep(p, lm, m, t - 1, -1, &v0, &r0)) {
+      v0 = (r1 - r0) / h;
+    }
+    if (!have_v1) v1 = (r1 - r0) / h;
     *value = pt + InterpolateResidual(p, r0, v0, r1, v1, h, 1.0);
     return true;
   }
@@ -1639,17 +1704,27 @@ class SessionImpl final : public Session {
   // at `end` of the least-squares quadratic through bridge_step_frames of them
   // (4: second-order accurate, with a noise gain of 1.57, near the 1.41 of the
   // one-frame difference; 3, the exact quadratic, amplifies noise by 2.55).
-  // Fewer frames known: the one-frame difference; none: false.
-  bool EndStep(Predictor p, const LocalModel& lm, int m, int64_t end, int dir, Vector3d* step) const {
+  // Fewer frames known: the one-frame difference; none: false. `at_end`, if
+  // given, is the residual at `end` (known by the caller); *known_out gets
+  // the count of frames the step read.
+  bool EndStep(Predictor p, const LocalModel& lm, int m, int64_t end, int dir, Vector3d* step,
+               const Vector3d* at_end = nullptr, int* known_out = nullptr) const {
+    Vector3d r[5];
+    int known = 0;
+    if (at_end) r[known++] = *at_end;
+    while (known < opt_.bridge_step_frames && ResidualAt(p, lm, m, end + dir * known, &r[known])) ++known;
+    if (known_out) *known_out = known;
+    return StepOf(r, known, dir, step);
+  }
+
+  // EndStep's step from the residuals r[0..known) at end, end + dir, ...
+  bool StepOf(const Vector3d* r, int known, int dir, Vector3d* step) const {
     // Slope weights of the least-squares quadratic through frames 0, 1, ...
     // away from `end` (row n - 2 for n frames).
     static constexpr double kWeights[4][5] = {{1.0, -1.0, 0, 0, 0},
                                               {1.5, -2.0, 0.5, 0, 0},
                                               {21.0 / 20, -13.0 / 20, -17.0 / 20, 9.0 / 20, 0},
                                               {27.0 / 35, -13.0 / 70, -4.0 / 7, -27.0 / 70, 13.0 / 35}};
-    Vector3d r[5];
-    int known = 0;
-    while (known < opt_.bridge_step_frames && ResidualAt(p, lm, m, end + dir * known, &r[known])) ++known;
     if (known < 2) return false;
     const int n = known == opt_.bridge_step_frames ? known : 2;
     const double* w = kWeights[n - 2];
@@ -1714,6 +1789,7 @@ class SessionImpl final : public Session {
       if (ahead_usable) {
         nb = tr.ahead.neighbours;
         tr.local = std::move(tr.ahead);
+        ++tr.local_version;
         tr.fitted_at = t;
       }
       if (tr.ahead_at <= t) tr.ahead_at = -1;
@@ -1808,6 +1884,7 @@ class SessionImpl final : public Session {
     }
     if (candidate.valid) {
       tr.local = std::move(candidate);
+      ++tr.local_version;
       tr.fitted_at = t;
     }
     if (!waited) tr.refit_wait_since = -1;
