@@ -2023,12 +2023,21 @@ class SessionImpl final : public Session {
     std::vector<std::pair<double, int>>& d = near_scratch_;
     d.clear();
     const Vector3d pm = Point(pos, m);
-    for (int k = 0; k < markers_; ++k)
-      if (k != m && UsableIn(slot, k) && also(k)) d.push_back({(Point(pos, k) - pm).squaredNorm(), k});
-    const size_t keep = std::min<size_t>(d.size(), static_cast<size_t>(count));
-    std::partial_sort(d.begin(), d.begin() + keep, d.end());
+    // The `count` smallest (distance, marker) pairs, kept sorted as they
+    // come: the order a partial sort of all of them gives, without sorting
+    // the rest (count is a few; markers_ may be thousands).
+    const size_t keep = count > 0 ? static_cast<size_t>(count) : 0;
+    for (int k = 0; k < markers_ && keep > 0; ++k) {
+      if (k == m || !UsableIn(slot, k) || !also(k)) continue;
+      const std::pair<double, int> e{(Point(pos, k) - pm).squaredNorm(), k};
+      if (d.size() == keep && !(e < d.back())) continue;
+      if (d.size() < keep) d.push_back(e);
+      size_t j = d.size() - 1;
+      for (; j > 0 && e < d[j - 1]; --j) d[j] = d[j - 1];
+      d[j] = e;
+    }
     out->clear();
-    for (size_t i = 0; i < keep; ++i) out->push_back(d[i].second);
+    for (const auto& e : d) out->push_back(e.second);
   }
 
   // m's value at `from` carried to frame `to` with the rigid motion of its
@@ -2042,10 +2051,13 @@ class SessionImpl final : public Session {
     NearestKnown(m, from, [&](int k) { return UsableIn(at_to, k); }, opt_.carry_neighbours, &nb);
     const Vector3d last = Point(pf, m);
     if (nb.empty()) return last;
-    Eigen::Matrix3Xd a(3, nb.size()), b(3, nb.size());
+    Eigen::Matrix3Xd& a = carry_from_;
+    Eigen::Matrix3Xd& b = carry_to_;
+    a.resize(3, static_cast<Eigen::Index>(nb.size()));  // no allocation once sized
+    b.resize(3, static_cast<Eigen::Index>(nb.size()));
     for (size_t i = 0; i < nb.size(); ++i) {
-      a.col(i) = Point(pf, nb[i]);
-      b.col(i) = Point(pt, nb[i]);
+      a.col(static_cast<Eigen::Index>(i)) = Point(pf, nb[i]);
+      b.col(static_cast<Eigen::Index>(i)) = Point(pt, nb[i]);
     }
     return FitRigid(a, b).Apply(last);
   }
@@ -2089,6 +2101,7 @@ class SessionImpl final : public Session {
   std::vector<int> fit_frame_cols_;
   mutable std::vector<std::pair<double, int>> near_scratch_;  // NearestKnown's
   mutable std::vector<int> carry_scratch_;                    // CarryRigidly's neighbours
+  mutable Eigen::Matrix3Xd carry_from_, carry_to_;            // ... and their points
   // Grown, never shrunk, and read through head() blocks: a fit does not go to
   // the heap once they have their size (Eigen reallocates on any resize).
   MatrixXd fit_soa_, fit_train_, fit_pose_d2_, fit_weight_, fit_len_, fit_pack_;
