@@ -2053,7 +2053,7 @@ class SessionImpl final : public Session {
     if (nb.empty()) return last;
     Eigen::Matrix3Xd& a = carry_from_;
     Eigen::Matrix3Xd& b = carry_to_;
-    a.resize(3, static_cast<Eigen::Index>(nb.size()));  // no allocation once sized
+    a.resize(3, static_cast<Eigen::Index>(nb.size()));  // allocates only when the count changes
     b.resize(3, static_cast<Eigen::Index>(nb.size()));
     for (size_t i = 0; i < nb.size(); ++i) {
       a.col(static_cast<Eigen::Index>(i)) = Point(pf, nb[i]);
