@@ -18,10 +18,11 @@ namespace {
 
 // The rotation of the weighted Kabsch problem from the cross-covariance
 // h = U S V^T: R = V diag(1, 1, d) U^T, d = sign det(V U^T). Computed from
-// the eigenvectors of h^T h = V S^2 V^T (the closed-form 3 x 3 symmetric
-// solver, a few hundred flops where a Jacobi SVD costs several thousand
-// instructions): with v1, v2 the right singular vectors of the two largest
-// singular values s1 >= s2, u_i = h v_i / s_i, and
+// the eigenvectors of h^T h = V S^2 V^T (Eigen's iterative 3 x 3 symmetric
+// solver: a whole fit costs about half what it did with a Jacobi SVD; the
+// closed-form one, computeDirect, missed the SVD's rotation by up to 3e-3
+// where two singular values are close): with v1, v2 the right singular
+// vectors of the two largest singular values s1 >= s2, u_i = h v_i / s_i,
 //   R = v1 u1^T + v2 u2^T + (v1 x v2)(u1 x u2)^T,
 // which is the Kabsch rotation whatever the sign of det h: the third pair
 // of the SVD is +-(v1 x v2) and +-(u1 x u2), and d is the product of those

@@ -8,9 +8,9 @@
 // Used to remove the global rigid motion of a body before a low-rank step
 // (survey Sec. 3.2: a turning or travelling body is not low rank until its
 // frames share a reference frame), and by the local marker models.
-// Cost: O(n) plus the rotation from H, by the closed-form eigenvectors of
-// H^T H (a 3 x 3 SVD only where the points are nearly on a line; see
-// rigid.cc). No heap allocation. Thread safe (pure).
+// Cost: O(n) plus the rotation from H, by the eigenvectors of H^T H (a 3 x 3
+// SVD only where the points are nearly on a line; see rigid.cc). No heap
+// allocation. Thread safe (pure).
 #ifndef MEND_STREAMING_RIGID_H_
 #define MEND_STREAMING_RIGID_H_
 
