@@ -6,8 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <condition_variable>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <variant>
@@ -142,10 +144,61 @@ TEST_F(PublisherTest, ConcurrentStreamsEachArriveOnceInOrder) {
   }
   EXPECT_EQ(publisher_->messages_sent(), probes_ + uint64_t(kStreams) * kFrames);
   EXPECT_EQ(publisher_->send_errors(), 0u);
-  // Both ways of sending were taken: contending workers queue behind each
-  // other, and a worker that finds the socket free sends at once.
-  EXPECT_GT(publisher_->messages_sent_inline(), 0u);
-  EXPECT_GT(publisher_->messages_sent() - publisher_->messages_sent_inline(), 0u);
+  // Which way each message went (inline or queued) is the scheduler's
+  // choice here; the test below makes the queued way happen for certain.
+}
+
+TEST_F(PublisherTest, MessagesEnqueuedWhileTheSocketIsHeldAreQueuedAndSentInOrder) {
+  Handshake();
+  // A worker's inline send is held inside the claim: it records its frame in
+  // its stream's metrics under their lock, which this test holds first.
+  auto held_metrics = std::make_shared<StreamMetrics>("held");
+  auto queued_metrics = std::make_shared<StreamMetrics>("queued");
+  std::mutex mu;
+  std::condition_variable cv;
+  bool locked = false, release = false;
+  std::thread holder([&] {
+    held_metrics->Update([&](StreamStatsSnapshot&) {
+      std::unique_lock lock(mu);
+      locked = true;
+      cv.notify_all();
+      cv.wait(lock, [&] { return release; });
+    });
+  });
+  {
+    std::unique_lock lock(mu);
+    cv.wait(lock, [&] { return locked; });
+  }
+  const uint64_t inline_before = publisher_->messages_sent_inline();
+  std::thread worker(
+      [&] { EXPECT_TRUE(publisher_->Enqueue(FrameMessage("held", 0, held_metrics))); });
+  // The worker's message is on the wire (counted as sent) and the worker
+  // waits for the metrics' lock, the socket still claimed.
+  for (int i = 0; i < 10000 && publisher_->messages_sent() < probes_ + 1; ++i)
+    std::this_thread::sleep_for(1ms);
+  ASSERT_EQ(publisher_->messages_sent(), probes_ + 1);
+  constexpr int kQueued = 200;
+  for (int q = 0; q < kQueued; ++q)
+    ASSERT_TRUE(publisher_->Enqueue(FrameMessage("queued", uint64_t(q), queued_metrics)));
+  // Nothing of them went out while the socket was held.
+  std::this_thread::sleep_for(20ms);
+  EXPECT_EQ(publisher_->messages_sent(), probes_ + 1);
+  {
+    std::lock_guard lock(mu);
+    release = true;
+  }
+  cv.notify_all();
+  holder.join();
+  worker.join();
+  auto got = Receive(1 + kQueued);
+  ASSERT_EQ(got["held"].size(), 1u);
+  ASSERT_EQ(got["queued"].size(), size_t(kQueued));
+  for (int q = 0; q < kQueued; ++q) ASSERT_EQ(got["queued"][q], uint64_t(q));
+  EXPECT_EQ(publisher_->messages_sent(), probes_ + 1 + kQueued);
+  // The held worker sent its own message; the publisher thread sent the rest.
+  EXPECT_EQ(publisher_->messages_sent_inline(), inline_before + 1);
+  EXPECT_EQ(held_metrics->Snapshot().frames_out, 1u);
+  EXPECT_EQ(queued_metrics->Snapshot().frames_out, uint64_t(kQueued));
 }
 
 TEST_F(PublisherTest, AnIdleSocketIsUsedByTheCallerAtOnce) {
