@@ -125,6 +125,10 @@ const std::vector<Setting>& Settings() {
                  "memory the streams' sessions and queues may hold together, MiB (0 = half the "
                  "physical memory)",
                  &DaemonConfig::max_memory_mb),
+      IntSetting("memory-wait-ms",
+                 "a stream that fits once ended streams' window solves finish waits this long for "
+                 "them before it is refused",
+                 &DaemonConfig::memory_wait_ms),
       IntSetting("drain-timeout-ms", "longest shutdown drain before giving up (exit 1)",
                  &DaemonConfig::drain_timeout_ms),
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
@@ -209,6 +213,9 @@ Status DaemonConfig::Validate() const {
   if (stream_queue_frames < 16)
     return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
                                    std::to_string(stream_queue_frames) + ")");
+  if (memory_wait_ms < 0 || memory_wait_ms > 60000)
+    return Status::InvalidArgument("memory-wait-ms: must be in [0, 60000] (got " +
+                                   std::to_string(memory_wait_ms) + ")");
   if (overload_wait_ms < 0 || overload_wait_ms > 60000)
     return Status::InvalidArgument("overload-wait-ms: must be in [0, 60000] (got " +
                                    std::to_string(overload_wait_ms) + ")");

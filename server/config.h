@@ -69,6 +69,10 @@ struct DaemonConfig {
   // take the total past it is refused (`memory_budget`). 0 = half of this
   // machine's physical memory.
   int64_t max_memory_mb = 0;
+  // A stream that does not fit only because window solves of streams that
+  // ended (or were reset) still hold their parts waits for them this long at
+  // most before it is refused (only that stream waits).
+  int64_t memory_wait_ms = 2000;
 
   // Shutdown: SIGINT/SIGTERM drain every stream within this long; past it
   // (a session that never returns) mendd publishes what it has and exits 1.

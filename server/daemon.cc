@@ -87,7 +87,7 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     auto self = shared_from_this();
     boost::asio::post(daemon->solvers_, [self, ticket = std::move(ticket)]() mutable {
       try {
-        ticket->job->Run();
+        if (!ticket->Dropped()) ticket->job->Run();
       } catch (const std::exception& e) {
         spdlog::error("stream '{}': window solve threw ({}); solve discarded", self->id, e.what());
         ticket->failed = true;
@@ -220,6 +220,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.wait_for_late_solves = config_.late_solves == "wait";
   processor_options_.memory_budget = std::make_shared<MemoryBudget>(config_.MemoryBudgetBytes());
   processor_options_.queue_frames = config_.stream_queue_frames;
+  processor_options_.memory_wait_ns = config_.memory_wait_ms * 1'000'000;
   const DaemonConfig copy = config_;
   processor_options_.session_options = [copy](double rate_hz) {
     return copy.SessionOptionsForRate(rate_hz);

@@ -14,7 +14,9 @@
 // A stream without a session may queue kQueueFloorBytes, outside the budget
 // (its description waits there; at most --max-streams x 256 KiB in all). A
 // window solve still running when its session is dropped keeps the solve's
-// part (a MemoryHold) until it finishes.
+// part (a lingering MemoryHold) until it finishes. A stream that does not fit
+// only because of such parts waits for them (ReserveWaiting) instead of being
+// refused: they come back by themselves, within a solve's time.
 //
 // Thread safety: every MemoryBudget method may be called from any thread; a
 // MemoryHold is one owner's (it may be destroyed on any thread).
@@ -22,8 +24,11 @@
 #define MEND_SERVER_MEMORY_BUDGET_H_
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <utility>
 
 namespace mend::server {
@@ -42,28 +47,93 @@ class MemoryBudget {
     return true;
   }
   // Gives back what a TryReserve that returned true took.
-  void Release(uint64_t bytes) { reserved_.fetch_sub(bytes, std::memory_order_relaxed); }
+  void Release(uint64_t bytes) {
+    reserved_.fetch_sub(bytes, std::memory_order_relaxed);
+    WakeWaiters();
+  }
+  // Reserves `bytes` as TryReserve does. Where they do not fit now but would
+  // once the lingering parts are given back (those of window solves whose
+  // sessions were dropped: they come back when the solves finish), waits for
+  // them, at most `max_wait`. False when the bytes do not fit by then, or
+  // would not fit even with nothing lingering. Blocks its caller only.
+  bool ReserveWaiting(uint64_t bytes, std::chrono::nanoseconds max_wait) {
+    if (TryReserve(bytes)) return true;
+    const auto deadline = std::chrono::steady_clock::now() + max_wait;
+    std::unique_lock lock(mu_);
+    waiters_.fetch_add(1, std::memory_order_relaxed);
+    // Pairs with the fence in WakeWaiters: either this thread sees what a
+    // release gave back, or that release sees this waiter and notifies it
+    // (under mu_, so not before this thread waits).
+    std::atomic_thread_fence(std::memory_order_seq_cst);
+    bool ok = false;
+    for (;;) {
+      if (TryReserve(bytes)) {
+        ok = true;
+        break;
+      }
+      const uint64_t reserved = reserved_.load(std::memory_order_relaxed);
+      const uint64_t lingering = lingering_.load(std::memory_order_relaxed);
+      const uint64_t firm = reserved > lingering ? reserved - lingering : 0;
+      if (lingering == 0 || bytes > limit_ || firm > limit_ - bytes) break;  // waiting cannot help
+      if (cv_.wait_until(lock, deadline) == std::cv_status::timeout) {
+        ok = TryReserve(bytes);
+        break;
+      }
+    }
+    waiters_.fetch_sub(1, std::memory_order_relaxed);
+    return ok;
+  }
 
   uint64_t reserved() const { return reserved_.load(std::memory_order_relaxed); }
+  // Of reserved(), what lingering holds keep.
+  uint64_t lingering() const { return lingering_.load(std::memory_order_relaxed); }
   uint64_t limit() const { return limit_; }
 
  private:
+  friend class MemoryHold;
+  void AddLingering(uint64_t bytes) { lingering_.fetch_add(bytes, std::memory_order_relaxed); }
+  // Gives back a lingering part: released first, then no longer counted as
+  // lingering, so a waiter never sees it gone from both before it fits.
+  void ReleaseLingering(uint64_t bytes) {
+    reserved_.fetch_sub(bytes, std::memory_order_relaxed);
+    lingering_.fetch_sub(bytes, std::memory_order_relaxed);
+    WakeWaiters();
+  }
+  void WakeWaiters() {
+    std::atomic_thread_fence(std::memory_order_seq_cst);
+    if (waiters_.load(std::memory_order_relaxed) == 0) return;
+    std::lock_guard lock(mu_);
+    cv_.notify_all();
+  }
+
   const uint64_t limit_;
   std::atomic<uint64_t> reserved_{0};
+  std::atomic<uint64_t> lingering_{0};
+  std::atomic<int> waiters_{0};
+  std::mutex mu_;
+  std::condition_variable cv_;
 };
 
-// Holds `bytes` of a budget until destroyed (or Reset); movable.
+// Holds `bytes` of a budget (already reserved) until destroyed (or Reset);
+// movable. A lingering hold is one that comes back by itself soon (a dropped
+// session's window solve, until the solve finishes): ReserveWaiting waits for
+// those, never for the others.
 class MemoryHold {
  public:
+  enum class Kind { kHeld, kLingering };
   MemoryHold() = default;
-  MemoryHold(std::shared_ptr<MemoryBudget> budget, uint64_t bytes)
-      : budget_(std::move(budget)), bytes_(budget_ ? bytes : 0) {}
-  MemoryHold(MemoryHold&& o) noexcept : budget_(std::move(o.budget_)), bytes_(std::exchange(o.bytes_, 0)) {}
+  MemoryHold(std::shared_ptr<MemoryBudget> budget, uint64_t bytes, Kind kind = Kind::kHeld)
+      : budget_(std::move(budget)), bytes_(budget_ ? bytes : 0), kind_(kind) {
+    if (kind_ == Kind::kLingering && bytes_ > 0) budget_->AddLingering(bytes_);
+  }
+  MemoryHold(MemoryHold&& o) noexcept
+      : budget_(std::move(o.budget_)), bytes_(std::exchange(o.bytes_, 0)), kind_(o.kind_) {}
   MemoryHold& operator=(MemoryHold&& o) noexcept {
     if (this != &o) {
       Reset();
       budget_ = std::move(o.budget_);
       bytes_ = std::exchange(o.bytes_, 0);
+      kind_ = o.kind_;
     }
     return *this;
   }
@@ -72,7 +142,13 @@ class MemoryHold {
   ~MemoryHold() { Reset(); }
 
   void Reset() {
-    if (budget_ && bytes_ > 0) budget_->Release(bytes_);
+    if (budget_ && bytes_ > 0) {
+      if (kind_ == Kind::kLingering) {
+        budget_->ReleaseLingering(bytes_);
+      } else {
+        budget_->Release(bytes_);
+      }
+    }
     bytes_ = 0;
     budget_.reset();
   }
@@ -81,6 +157,7 @@ class MemoryHold {
  private:
   std::shared_ptr<MemoryBudget> budget_;
   uint64_t bytes_ = 0;
+  Kind kind_ = Kind::kHeld;
 };
 
 // What a queued message holds besides its payload: the task carrying it,

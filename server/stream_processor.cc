@@ -1,6 +1,7 @@
 #include "server/stream_processor.h"
 
 #include <algorithm>
+#include <chrono>
 #include <exception>
 #include <utility>
 
@@ -149,12 +150,9 @@ uint64_t StreamProcessor::DropSession() {
   uint64_t share = std::exchange(session_bytes_, 0);
   queue_bytes_ = 0;
   if (solve_in_flight_ && options_.memory_budget) {
-    // Its job holds the window it was given until it finishes and its
-    // ticket goes.
+    // Its job holds the window it was given until it finishes.
     const uint64_t keep = std::min(share, solve_bytes_);
-    solve_in_flight_->memory = MemoryHold(options_.memory_budget, keep);
-    share -= keep;
-    dropped_solve_ = solve_in_flight_;
+    if (solve_in_flight_->KeepWhileRunning(options_.memory_budget, keep)) share -= keep;
   }
   solve_in_flight_.reset();
   session_pushed_ = 0;
@@ -167,16 +165,6 @@ uint64_t StreamProcessor::DropSession() {
   }
   ++generation_;
   return share;
-}
-
-bool StreamProcessor::WaitForDroppedSolve() {
-  std::shared_ptr<SolveTicket> ticket = dropped_solve_.lock();
-  dropped_solve_.reset();
-  if (!ticket || ticket->memory.bytes() == 0) return false;
-  ticket->WaitDone();  // after it, the solve's thread no longer touches the job
-  ticket->job.reset();
-  ticket->memory.Reset();
-  return true;
 }
 
 void StreamProcessor::RetireSession() {
@@ -202,8 +190,7 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
   if (MemoryBudget* budget = options_.memory_budget.get()) {
     if (bytes <= held) {
       budget->Release(held - bytes);
-    } else if (!budget->TryReserve(bytes - held) &&
-               !(WaitForDroppedSolve() && budget->TryReserve(bytes - held))) {
+    } else if (!budget->ReserveWaiting(bytes - held, std::chrono::nanoseconds(options_.memory_wait_ns))) {
       budget->Release(held);
       const double mib = 1024.0 * 1024.0;
       return refuse("memory_budget",

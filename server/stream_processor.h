@@ -77,16 +77,46 @@ struct SolveTicket {
   uint64_t generation = 0;  // the session it belongs to
   uint64_t adopt_at = 0;    // session frames pushed when it is due
   bool failed = false;      // Run() threw: nothing to adopt
-  // Set when its session is dropped while it runs: the budget's share its
-  // window and working memory keep until the ticket goes (StreamProcessor).
+  // Set when its session is dropped while it runs (KeepWhileRunning): the
+  // budget's share its window and working memory keep until it finishes.
   MemoryHold memory;
 
+  // The solve's thread, once Run() returned. A solve whose session was
+  // dropped meanwhile frees its job and gives its share back here, at once:
+  // nothing will adopt it, and a stream waiting for memory
+  // (MemoryBudget::ReserveWaiting) need not wait for the processor's strand.
   void MarkDone() {
+    MemoryHold freed;  // declared first, so destroyed after the job
+    std::unique_ptr<streaming::WindowSolveJob> gone;
     {
       std::lock_guard lock(mu);
       done = true;
+      if (dropped) {
+        gone = std::move(job);
+        freed = std::move(memory);
+      }
     }
     cv.notify_all();
+  }
+  // Whether its session was dropped (a solve not started yet need not run).
+  bool Dropped() {
+    std::lock_guard lock(mu);
+    return dropped;
+  }
+  // The processor's strand, dropping the session while this solve may still
+  // run: a running solve keeps `bytes` of `budget` (a lingering hold) until
+  // MarkDone; a finished one frees its job now and keeps nothing. Whether it
+  // kept them (if not, the caller gives them back with the session's share).
+  bool KeepWhileRunning(std::shared_ptr<MemoryBudget> budget, uint64_t bytes) {
+    std::unique_ptr<streaming::WindowSolveJob> gone;
+    std::lock_guard lock(mu);
+    if (done) {
+      gone = std::move(job);
+      return false;
+    }
+    memory = MemoryHold(std::move(budget), bytes, MemoryHold::Kind::kLingering);
+    dropped = true;
+    return true;
   }
   void WaitDone() {
     std::unique_lock lock(mu);
@@ -95,6 +125,7 @@ struct SolveTicket {
   std::mutex mu;
   std::condition_variable cv;
   bool done = false;
+  bool dropped = false;  // its session is gone (under mu)
   bool taken = false;  // adopted or discarded (processor's strand only)
 };
 
@@ -134,6 +165,11 @@ struct StreamProcessorOptions {
   // streaming::SessionMemoryBytes fits (else the description is rejected
   // `memory_budget`), and gives it back when dropped. Null = no limit.
   std::shared_ptr<MemoryBudget> memory_budget;
+  // A session that does not fit only because window solves of dropped
+  // sessions still hold their parts (this stream's own, after a reset, or
+  // another's) waits for them this long at most (MemoryBudget::ReserveWaiting;
+  // only this stream waits), then is refused.
+  int64_t memory_wait_ns = 2'000'000'000;
   // Messages the stream's queue may hold (the daemon's --stream-queue): their
   // bytes at the stream's marker count (QueueMemoryBytes) are reserved with
   // the session and given to the sink (SetQueueShareBytes). 0 = none.
@@ -190,12 +226,8 @@ class StreamProcessor {
   void RetireSession();  // drops the session, keeping its counters in the totals
   // Drops the session as RetireSession does, and returns its share of the
   // memory budget, less what a window solve still running keeps (its
-  // ticket's MemoryHold, given back when the ticket goes).
+  // ticket's lingering MemoryHold, given back when the solve finishes).
   uint64_t DropSession();
-  // A new session of this stream does not fit while the solve of the one it
-  // replaces still keeps its part: waits for that solve (only this stream
-  // waits) and frees what it holds. False when there was none.
-  bool WaitForDroppedSolve();
   void PublishDescription(int64_t now_ns);
   // Flushes the sequencer and the session, enters `next` (kEnded, kIdle, or
   // kActive when a new epoch follows at once), applies `deltas` to the metrics
@@ -238,7 +270,6 @@ class StreamProcessor {
   uint64_t generation_ = 0;  // incremented per session created
   uint64_t session_pushed_ = 0;  // frames pushed into the current session
   std::shared_ptr<SolveTicket> solve_in_flight_;
-  std::weak_ptr<SolveTicket> dropped_solve_;  // the last dropped session's, while it runs
   Sequencer sequencer_;
   std::deque<IngestedFrame> in_session_;  // pushed to the session, not yet released
   std::vector<IngestedFrame> released_;   // scratch

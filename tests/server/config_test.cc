@@ -21,6 +21,11 @@ TEST(DaemonConfig, ParsesFlagsBothForms) {
   EXPECT_DOUBLE_EQ(parsed->config.lookahead_ms, 25);
   EXPECT_EQ(parsed->config.reorder_frames, 2);
   EXPECT_EQ(parsed->config.log_level, "warn");
+  EXPECT_EQ(parsed->config.memory_wait_ms, 2000);  // the default
+  args.insert(args.end(), {"--memory-wait-ms", "0"});
+  parsed = ParseDaemonArgs(args);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(parsed->config.memory_wait_ms, 0);
 }
 
 TEST(DaemonConfig, MissingEndpointIsNamed) {
@@ -38,6 +43,8 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
                                          {{"--lookahead-ms", "soon"}, "lookahead-ms"},
                                          {{"--idle-timeout-ms", "1"}, "idle-timeout-ms"},
                                          {{"--workers", "0"}, "workers"},
+                                         {{"--memory-wait-ms", "-1"}, "memory-wait-ms"},
+                                         {{"--memory-wait-ms", "60001"}, "memory-wait-ms"},
                                          {{"--max-message-bytes", "10"}, "max-message-bytes"},
                                          {{"--max-memory-mb", "-1"}, "max-memory-mb"},
                                          {{"--method", "magic"}, "method"},

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -373,8 +376,9 @@ TEST(StreamProcessor, MemoryBudgetIsHeldThroughResetsAndGivenBackAtTheEnd) {
 
 // A stream's share is its session's and its queue's; the queue's part goes to
 // the sink. A window solve still running when its session is dropped keeps
-// its part of the share until its ticket goes, so a stream starting then
-// cannot take memory the solve still holds.
+// its part of the share until it finishes, so a stream starting then cannot
+// take memory the solve still holds; the part comes back when the solve's
+// thread marks it done, before the processor's strand hears of it.
 TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   auto opts = Options(50.0);
   opts.queue_frames = 1000;
@@ -404,14 +408,113 @@ TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, 0u);
   EXPECT_EQ(fx.sink.queue_shares.back(), 0u);
   EXPECT_EQ(opts.memory_budget->reserved(), solve);  // the solve still runs
+  EXPECT_EQ(opts.memory_budget->lingering(), solve);
   auto ticket = std::move(fx.sink.deferred.front());
   fx.sink.deferred.clear();
   ticket->job->Run();
   ticket->MarkDone();
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+  EXPECT_EQ(opts.memory_budget->lingering(), 0u);
+  EXPECT_EQ(ticket->job, nullptr);  // freed with its part
   fx.processor.OnSolveDone(ticket);  // discarded: its session is gone
-  EXPECT_EQ(opts.memory_budget->reserved(), solve);
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
   ticket.reset();
   EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+}
+
+// A solve that finished before its session is dropped (its completion still
+// on the way to the strand) keeps nothing: its job goes at once and its part
+// comes back with the session's share.
+TEST(StreamProcessor, ASolveDoneBeforeItsSessionIsDroppedKeepsNothing) {
+  auto opts = Options(50.0);
+  opts.queue_frames = 100;
+  opts.memory_budget = std::make_shared<MemoryBudget>(uint64_t{1} << 30);
+  Fixture fx(opts);
+  fx.sink.defer_solves = true;
+  fx.processor.OnDescription(Description(1), 0);
+  uint64_t q = 0;
+  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
+  auto ticket = std::move(fx.sink.deferred.front());
+  fx.sink.deferred.clear();
+  ticket->job->Run();
+  ticket->MarkDone();
+  fx.processor.OnEnd(1, q - 1, 0);
+  EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+  EXPECT_EQ(opts.memory_budget->lingering(), 0u);
+  EXPECT_EQ(ticket->job, nullptr);
+  EXPECT_EQ(ticket->memory.bytes(), 0u);
+  fx.processor.OnSolveDone(ticket);
+  EXPECT_EQ(fx.sink.FrameSequences().size(), size_t(q));
+}
+
+// A budget one stream's share and half a solve's part: stream A ends while
+// its window solve runs, and stream B, as large, arrives at once. B fits only once A's
+// solve gives its part back, so B waits for it (A's solve finishing on
+// another thread, 50 ms later) instead of being refused; B's first frames are
+// then filled as any stream's. With a wait too short for the solve, B is
+// refused `memory_budget` as before, and the budget is left as it was.
+TEST(StreamProcessor, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) {
+  for (const bool long_enough : {true, false}) {
+    SCOPED_TRACE(long_enough ? "wait 10 s" : "wait 1 ms");
+    auto opts = Options(50.0);
+    opts.queue_frames = 100;
+    opts.memory_wait_ns = long_enough ? 10'000'000'000 : 1'000'000;
+    auto session_options = opts.session_options(kRate);
+    ASSERT_TRUE(session_options.ok());
+    const uint64_t share = MemoryShareOf(kMarkers, *session_options, opts).total;
+    const uint64_t solve = streaming::WindowSolveMemoryBytes(kMarkers, *session_options);
+    ASSERT_GT(solve, 0u);
+    opts.memory_budget = std::make_shared<MemoryBudget>(share + solve / 2);
+    Fixture a(opts), b(opts);
+    a.sink.defer_solves = true;
+    a.processor.OnDescription(Description(1), 0);
+    uint64_t q = 0;
+    for (; q < 400 && a.sink.deferred.empty(); ++q) a.processor.OnFrame(MakeFrame(q), 0);
+    ASSERT_EQ(a.sink.deferred.size(), 1u) << "no window solve was taken";
+    auto ticket = std::move(a.sink.deferred.front());
+    a.sink.deferred.clear();
+    a.processor.OnEnd(1, q - 1, 0);
+    const uint64_t kept = opts.memory_budget->reserved();
+    ASSERT_EQ(kept, solve);  // what keeps B out
+    ASSERT_EQ(opts.memory_budget->lingering(), kept);
+    std::mutex mu;
+    std::condition_variable cv;
+    bool finish = false;
+    std::thread solver([&] {
+      {
+        std::unique_lock lock(mu);
+        if (!long_enough) cv.wait(lock, [&] { return finish; });
+      }
+      if (long_enough) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      ticket->job->Run();
+      ticket->MarkDone();
+    });
+    b.processor.OnDescription(Description(1), 0);
+    if (!long_enough) {
+      // Refused before the solve finished: the budget holds only A's part.
+      EXPECT_EQ(b.Reject("memory_budget"), 1u);
+      EXPECT_EQ(opts.memory_budget->reserved(), kept);
+      {
+        std::lock_guard lock(mu);
+        finish = true;
+      }
+      cv.notify_all();
+      solver.join();
+      EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+      continue;
+    }
+    solver.join();
+    EXPECT_EQ(b.Reject("memory_budget"), 0u);
+    EXPECT_EQ(b.processor.state(), StreamState::kActive);
+    EXPECT_EQ(opts.memory_budget->reserved(), share);
+    EXPECT_EQ(opts.memory_budget->lingering(), 0u);
+    for (uint64_t f = 0; f < 20; ++f) b.processor.OnFrame(MakeFrame(f), 0);
+    b.processor.OnEnd(1, 19, 0);
+    EXPECT_EQ(b.sink.FrameSequences().size(), 20u);
+    b.sink.deferred.clear();
+    EXPECT_EQ(opts.memory_budget->reserved(), 0u);
+  }
 }
 
 // A budget exactly one stream's share: a reset while the stream's solve runs
