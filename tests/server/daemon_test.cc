@@ -8,6 +8,7 @@
 #include <map>
 #include <set>
 #include <thread>
+#include <utility>
 
 #include "client/control_client.h"
 #include "client/producer.h"
@@ -347,7 +348,7 @@ class GatedSession : public streaming::Session {
   GatedSession(std::unique_ptr<streaming::Session> inner, std::shared_future<void> gate)
       : inner_(std::move(inner)), gate_(std::move(gate)) {}
   Status Push(const streaming::Frame& frame, std::vector<streaming::RepairedFrame>* ready) override {
-    gate_.wait();
+    if (gate_.valid()) gate_.wait();
     return inner_->Push(frame, ready);
   }
   void Flush(std::vector<streaming::RepairedFrame>* ready) override { inner_->Flush(ready); }
@@ -365,6 +366,141 @@ class GatedSession : public streaming::Session {
   std::unique_ptr<streaming::Session> inner_;
   std::shared_future<void> gate_;
 };
+
+// The engine's session, except that the first window solve it hands out
+// waits for `gate` before it runs (and says when it started): a solve held
+// running while the test ends its stream.
+class GatedSolveJob : public streaming::WindowSolveJob {
+ public:
+  GatedSolveJob(std::unique_ptr<streaming::WindowSolveJob> inner, std::shared_future<void> gate,
+                std::promise<void>* started)
+      : inner_(std::move(inner)), gate_(std::move(gate)), started_(started) {}
+  void Run() override {
+    started_->set_value();
+    gate_.wait();
+    inner_->Run();
+  }
+  uint64_t adopt_at_frame() const override { return inner_->adopt_at_frame(); }
+  std::unique_ptr<streaming::WindowSolveJob> inner_;
+
+ private:
+  std::shared_future<void> gate_;
+  std::promise<void>* started_;
+};
+
+class SolveGatedSession : public GatedSession {
+ public:
+  SolveGatedSession(std::unique_ptr<streaming::Session> inner, std::shared_future<void> gate,
+                    std::promise<void>* started)
+      : GatedSession(std::move(inner), {}), solve_gate_(std::move(gate)), started_(started) {}
+  std::unique_ptr<streaming::WindowSolveJob> TakeWindowSolve() override {
+    auto job = GatedSession::TakeWindowSolve();
+    if (!job || !started_) return job;
+    return std::make_unique<GatedSolveJob>(std::move(job), solve_gate_, std::exchange(started_, nullptr));
+  }
+  void AdoptWindowSolve(std::unique_ptr<streaming::WindowSolveJob> job) override {
+    if (auto* gated = dynamic_cast<GatedSolveJob*>(job.get())) job = std::move(gated->inner_);
+    GatedSession::AdoptWindowSolve(std::move(job));
+  }
+
+ private:
+  std::shared_future<void> solve_gate_;
+  std::promise<void>* started_;
+};
+
+// A budget that holds one stream of 200 markers and less than its window
+// solve's part besides: stream a ends while its solve runs (held by a gate),
+// and stream b, as large, is described at once. b does not fit until a's
+// solve gives its part back, so it waits (its own worker only) and starts when
+// the gate opens, instead of being refused `memory_budget`; its frames come
+// back complete and in order.
+TEST_F(DaemonTest, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) {
+  constexpr int kMarkers = 200;
+  auto options = config_.SessionOptionsForRate(100);
+  ASSERT_TRUE(options.ok());
+  StreamProcessorOptions processor;  // as the daemon makes them
+  processor.reorder_frames = config_.reorder_frames;
+  processor.queue_frames = config_.stream_queue_frames;
+  const uint64_t share = MemoryShareOf(kMarkers, *options, processor).total;
+  const uint64_t solve = streaming::WindowSolveMemoryBytes(kMarkers, *options);
+  config_.max_memory_mb = static_cast<int64_t>((share + (uint64_t{1} << 20) - 1) >> 20);
+  ASSERT_LT(uint64_t(config_.max_memory_mb) << 20, share + solve) << "the solve's part must keep b out";
+  config_.memory_wait_ms = 60000;
+  std::promise<void> open, started;
+  std::shared_future<void> gate = open.get_future().share();
+  struct Opener {  // opens the gate on every way out of the test
+    std::promise<void>* p;
+    bool opened = false;
+    void Open() {
+      if (!opened) p->set_value();
+      opened = true;
+    }
+    ~Opener() { Open(); }
+  } opener{&open};
+  StartDaemon([&](const streaming::StreamInfo& info, const streaming::SessionOptions& o)
+                  -> Result<std::unique_ptr<streaming::Session>> {
+    auto made = streaming::Session::Create(info, o);
+    if (!made.ok() || info.stream_id != "a") return made;
+    return std::unique_ptr<streaming::Session>(new SolveGatedSession(std::move(made).value(), gate, &started));
+  });
+  auto producer = client::Producer::Connect(daemon_->bound_ingest());
+  auto sub = client::Subscriber::Connect(daemon_->bound_publish());
+  auto control = client::ControlClient::Connect(daemon_->bound_control());
+  ASSERT_TRUE(producer.ok() && sub.ok() && control.ok());
+  Handshake(*producer, *sub, Info("a", kMarkers), 1);
+  std::future<void> solve_started = started.get_future();
+  uint64_t q = 0;
+  for (; q < 5000 && solve_started.wait_for(0ms) != std::future_status::ready; ++q) {
+    ASSERT_TRUE(producer->SendFrame("a", 1, MakeFrame(q, kMarkers)).ok());
+    if (q % 50 == 49) solve_started.wait_for(20ms);
+  }
+  ASSERT_EQ(solve_started.wait_for(10s), std::future_status::ready) << "a took no window solve";
+  ASSERT_TRUE(producer->SendEnd("a", 1, q - 1).ok());
+  // a's share comes back but for its running solve's part.
+  auto status = control->Status("");
+  for (int i = 0; i < 500; ++i) {
+    status = control->Status("");
+    ASSERT_TRUE(status.ok());
+    if (status->memory_reserved_bytes() < share) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_GT(status->memory_reserved_bytes(), 0u);
+  ASSERT_LT(status->memory_reserved_bytes(), share);
+  ASSERT_TRUE(producer->SendDescription(Info("b", kMarkers), 1).ok());
+  // b waits: described, not started, not refused (given a moment to reach its worker).
+  std::this_thread::sleep_for(200ms);
+  status = control->Status("b");
+  ASSERT_TRUE(status.ok());
+  ASSERT_EQ(status->streams_size(), 1);
+  EXPECT_EQ(status->streams(0).memory_bytes(), 0u);
+  for (const auto& r : status->streams(0).rejects()) EXPECT_NE(r.cause(), "memory_budget");
+  opener.Open();
+  // b's description comes back once it started; then its frames.
+  bool described = false;
+  for (int i = 0; i < 200 && !described; ++i) {
+    auto event = sub->Receive(100ms);
+    ASSERT_TRUE(event.ok());
+    if (event->has_value())
+      if (const auto* d = (*event)->description()) described = d->info.stream_id == "b";
+  }
+  ASSERT_TRUE(described) << "b never started";
+  constexpr int kFrames = 50;
+  for (int f = 0; f < kFrames; ++f) ASSERT_TRUE(producer->SendFrame("b", 1, MakeFrame(f, kMarkers)).ok());
+  std::vector<uint64_t> got;
+  while (got.size() < size_t(kFrames)) {
+    auto event = sub->Receive(5000ms);
+    ASSERT_TRUE(event.ok() && event->has_value()) << "timed out after " << got.size() << " frames";
+    const auto* f = (*event)->frame();
+    if (!f || f->stream_id != "b") continue;
+    got.push_back(f->frame.input.sequence);
+  }
+  for (int f = 0; f < kFrames; ++f) ASSERT_EQ(got[f], uint64_t(f));
+  status = control->Status("b");
+  ASSERT_TRUE(status.ok());
+  ASSERT_EQ(status->streams_size(), 1);
+  EXPECT_EQ(status->streams(0).memory_bytes(), share);
+  EXPECT_TRUE(status->streams(0).rejects().empty());
+}
 
 // A stream's queue holds at most its share of the memory budget in bytes,
 // whatever its frames claim: 300 frames of 2000 markers for a stream
