@@ -188,11 +188,22 @@ bool StreamProcessor::StartSession(int64_t now_ns, Deltas* deltas) {
     return false;
   };
   if (MemoryBudget* budget = options_.memory_budget.get()) {
-    if (bytes <= held) {
+    const double mib = 1024.0 * 1024.0;
+    bool fits = bytes <= held;
+    if (fits) {
       budget->Release(held - bytes);
-    } else if (!budget->ReserveWaiting(bytes - held, std::chrono::nanoseconds(options_.memory_wait_ns))) {
+    } else if (!(fits = budget->TryReserve(bytes - held)) && budget->lingering() > 0) {
+      // Said once per attempt (a description repeated every second tries
+      // again): a stream that waits here has no epoch yet, and the status
+      // alone would not say why.
+      spdlog::info("stream '{}': waiting up to {} ms for memory: it needs {:.1f} MiB, and of the {:.1f} MiB "
+                   "the streams hold, window solves of dropped sessions hold {:.1f} until they finish",
+                   stream_id_, options_.memory_wait_ns / 1'000'000, (bytes - held) / mib,
+                   budget->reserved() / mib, budget->lingering() / mib);
+      fits = budget->ReserveWaiting(bytes - held, std::chrono::nanoseconds(options_.memory_wait_ns));
+    }
+    if (!fits) {
       budget->Release(held);
-      const double mib = 1024.0 * 1024.0;
       return refuse("memory_budget",
                     fmt::format("a stream of {} markers with a window of {} frames needs about {:.1f} "
                                 "MiB ({:.1f} for its queue of {} frames), and the streams hold {:.1f} of "
