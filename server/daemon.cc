@@ -725,6 +725,7 @@ Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* 
   reply->set_frames_dropped_slow_subscribers(0);  // ZeroMQ PUB drops without telling (publisher.h)
   reply->set_memory_budget_bytes(processor_options_.memory_budget->limit());
   reply->set_memory_reserved_bytes(processor_options_.memory_budget->reserved());
+  reply->set_memory_lingering_bytes(processor_options_.memory_budget->lingering());
   for (auto& e : entries) {
     StreamStatsSnapshot snapshot = e->metrics->Snapshot();
     snapshot.queue_bytes = e->queued_bytes.load(std::memory_order_relaxed);

@@ -79,6 +79,7 @@ int RunStatus(const Args& args) {
                     ",\"messages_in\":" + std::to_string(s.messages_in()) +
                     ",\"memory_budget_bytes\":" + std::to_string(s.memory_budget_bytes()) +
                     ",\"memory_reserved_bytes\":" + std::to_string(s.memory_reserved_bytes()) +
+                    ",\"memory_lingering_bytes\":" + std::to_string(s.memory_lingering_bytes()) +
                     ",\"rejects\":" + RejectsJson(s.rejects()) + ",\"streams\":[";
     for (int i = 0; i < s.streams_size(); ++i) {
       const auto& t = s.streams(i);
@@ -109,8 +110,12 @@ int RunStatus(const Args& args) {
   std::printf("mendd %s, up %.1f s, %llu messages in; rejects without a stream: %s\n",
               s.version().c_str(), s.uptime_ns() / 1e9,
               static_cast<unsigned long long>(s.messages_in()), RejectsText(s.rejects()).c_str());
-  std::printf("streams' memory: %.1f of %.1f MiB (--max-memory-mb)\n", s.memory_reserved_bytes() / 1048576.0,
+  std::printf("streams' memory: %.1f of %.1f MiB (--max-memory-mb)", s.memory_reserved_bytes() / 1048576.0,
               s.memory_budget_bytes() / 1048576.0);
+  if (s.memory_lingering_bytes() > 0)
+    std::printf(", %.1f of it held by window solves of ended streams until they finish",
+                s.memory_lingering_bytes() / 1048576.0);
+  std::printf("\n");
   if (s.streams_size() == 0) std::printf("no streams\n");
   for (const auto& t : s.streams()) {
     const auto& l = t.added_latency();

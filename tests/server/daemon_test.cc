@@ -466,6 +466,7 @@ TEST_F(DaemonTest, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) {
   }
   ASSERT_GT(status->memory_reserved_bytes(), 0u);
   ASSERT_LT(status->memory_reserved_bytes(), share);
+  EXPECT_EQ(status->memory_lingering_bytes(), status->memory_reserved_bytes());
   ASSERT_TRUE(producer->SendDescription(Info("b", kMarkers), 1).ok());
   // b waits: described, not started, not refused (given a moment to reach its worker).
   std::this_thread::sleep_for(200ms);
@@ -500,6 +501,7 @@ TEST_F(DaemonTest, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) {
   ASSERT_EQ(status->streams_size(), 1);
   EXPECT_EQ(status->streams(0).memory_bytes(), share);
   EXPECT_TRUE(status->streams(0).rejects().empty());
+  EXPECT_EQ(status->memory_lingering_bytes(), 0u);
 }
 
 // A stream's queue holds at most its share of the memory budget in bytes,
