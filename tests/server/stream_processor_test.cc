@@ -121,6 +121,20 @@ struct Fixture {
   StreamProcessor processor;
 };
 
+// Pushes frames 0, 1, ... of an active stream until its processor hands out
+// a window solve (the sink defers them); *next is the frame after the last
+// pushed. The ticket, taken from the sink; null (and a test failure) if none.
+std::shared_ptr<SolveTicket> PushUntilASolveIsTaken(Fixture& fx, uint64_t* next) {
+  uint64_t q = 0;
+  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  *next = q;
+  EXPECT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
+  if (fx.sink.deferred.size() != 1) return nullptr;
+  auto ticket = std::move(fx.sink.deferred.front());
+  fx.sink.deferred.clear();
+  return ticket;
+}
+
 TEST(StreamProcessor, PublishesEveryFrameOnceInOrderWithObservedValuesUnchanged) {
   for (double lookahead_ms : {0.0, 50.0}) {
     Fixture fx(Options(lookahead_ms));
@@ -402,15 +416,13 @@ TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   EXPECT_EQ(fx.metrics->Snapshot().queue_memory_bytes, queue);
   EXPECT_EQ(fx.sink.queue_shares, std::vector<uint64_t>{queue});
   uint64_t q = 0;
-  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
-  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
+  auto ticket = PushUntilASolveIsTaken(fx, &q);
+  ASSERT_TRUE(ticket);
   fx.processor.OnEnd(1, q - 1, 0);
   EXPECT_EQ(fx.metrics->Snapshot().memory_bytes, 0u);
   EXPECT_EQ(fx.sink.queue_shares.back(), 0u);
   EXPECT_EQ(opts.memory_budget->reserved(), solve);  // the solve still runs
   EXPECT_EQ(opts.memory_budget->lingering(), solve);
-  auto ticket = std::move(fx.sink.deferred.front());
-  fx.sink.deferred.clear();
   ticket->job->Run();
   ticket->MarkDone();
   EXPECT_EQ(opts.memory_budget->reserved(), 0u);
@@ -433,10 +445,8 @@ TEST(StreamProcessor, ASolveDoneBeforeItsSessionIsDroppedKeepsNothing) {
   fx.sink.defer_solves = true;
   fx.processor.OnDescription(Description(1), 0);
   uint64_t q = 0;
-  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
-  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
-  auto ticket = std::move(fx.sink.deferred.front());
-  fx.sink.deferred.clear();
+  auto ticket = PushUntilASolveIsTaken(fx, &q);
+  ASSERT_TRUE(ticket);
   ticket->job->Run();
   ticket->MarkDone();
   fx.processor.OnEnd(1, q - 1, 0);
@@ -470,10 +480,8 @@ TEST(StreamProcessor, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) 
     a.sink.defer_solves = true;
     a.processor.OnDescription(Description(1), 0);
     uint64_t q = 0;
-    for (; q < 400 && a.sink.deferred.empty(); ++q) a.processor.OnFrame(MakeFrame(q), 0);
-    ASSERT_EQ(a.sink.deferred.size(), 1u) << "no window solve was taken";
-    auto ticket = std::move(a.sink.deferred.front());
-    a.sink.deferred.clear();
+    auto ticket = PushUntilASolveIsTaken(a, &q);
+    ASSERT_TRUE(ticket);
     a.processor.OnEnd(1, q - 1, 0);
     const uint64_t kept = opts.memory_budget->reserved();
     ASSERT_EQ(kept, solve);  // what keeps B out
@@ -531,10 +539,8 @@ TEST(StreamProcessor, AResetThatNeedsItsRunningSolvesMemoryWaitsForIt) {
   fx.sink.defer_solves = true;
   fx.processor.OnDescription(Description(1), 0);
   uint64_t q = 0;
-  for (; q < 400 && fx.sink.deferred.empty(); ++q) fx.processor.OnFrame(MakeFrame(q), 0);
-  ASSERT_EQ(fx.sink.deferred.size(), 1u) << "no window solve was taken";
-  auto ticket = std::move(fx.sink.deferred.front());
-  fx.sink.deferred.clear();
+  auto ticket = PushUntilASolveIsTaken(fx, &q);
+  ASSERT_TRUE(ticket);
   std::thread solver([ticket] {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     ticket->job->Run();
