@@ -35,8 +35,10 @@
 // runs it elsewhere, marks it done and calls OnSolveDone on this processor's
 // strand). A solve returning after its session was replaced is discarded.
 // A solve still running when its session is dropped keeps its part of the
-// memory budget until it finishes (SolveTicket::memory); a new session of the
-// same stream that does not fit without it waits for it.
+// memory budget until it finishes (SolveTicket::memory, a lingering hold
+// given back by MarkDone); a session, of this stream or another, that does
+// not fit until such parts are back waits for them
+// (StreamProcessorOptions::memory_wait_ns).
 // With wait_for_late_solves, a stream whose solve is not back by the frame it
 // is due at waits for it before pushing that frame (only that stream waits),
 // which makes the output a pure function of the input, equal to `mend fill`
