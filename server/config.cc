@@ -132,6 +132,10 @@ const std::vector<Setting>& Settings() {
       IntSetting("drain-timeout-ms", "longest shutdown drain before giving up (exit 1)",
                  &DaemonConfig::drain_timeout_ms),
       IntSetting("workers", "worker threads running the sessions", &DaemonConfig::worker_threads),
+      IntSetting("inline-frames",
+                 "1: the ingest thread runs a frame itself when its stream's worker has nothing to "
+                 "do (one thread wake-up less); 0: every frame goes through a worker",
+                 &DaemonConfig::inline_frames),
       IntSetting("solve-threads", "low-priority threads running window solves",
                  &DaemonConfig::solve_threads),
       IntSetting("frame-threads-nice", "nice value of the per-frame threads (negative needs root)",
@@ -213,6 +217,8 @@ Status DaemonConfig::Validate() const {
   if (stream_queue_frames < 16)
     return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
                                    std::to_string(stream_queue_frames) + ")");
+  if (inline_frames != 0 && inline_frames != 1)
+    return Status::InvalidArgument("inline-frames: must be 0 or 1 (got " + std::to_string(inline_frames) + ")");
   if (memory_wait_ms < 0 || memory_wait_ms > 60000)
     return Status::InvalidArgument("memory-wait-ms: must be in [0, 60000] (got " +
                                    std::to_string(memory_wait_ms) + ")");

@@ -79,6 +79,11 @@ struct DaemonConfig {
   int64_t drain_timeout_ms = 10000;
 
   // Threads.
+  // 1: a frame whose stream has nothing queued or running is run by the
+  // ingest thread that read it, not handed to a worker (a thread wake-up
+  // less per frame: tens of microseconds at the capture rate on a VM; see
+  // daemon.h, "Who runs a frame"). 0: every message goes through a worker.
+  int inline_frames = 1;
   int worker_threads = 2;  // run the per-stream sessions (one strand per stream)
   int solve_threads = 1;   // run background window solves at low priority (nice 10)
   // Nice value of the per-frame threads (ingest, workers, publisher); 0 =

@@ -8,18 +8,17 @@
 
 #include <boost/asio/post.hpp>
 #include <boost/asio/signal_set.hpp>
-#include <boost/asio/strand.hpp>
 #include <spdlog/spdlog.h>
 
 #include "proto/codec.h"
 #include "server/clock.h"
 #include "server/curve_key_file.h"
+#include "server/serial_queue.h"
 #include "server/thread_priority.h"
 
 namespace mend::server {
 namespace {
 
-using WorkerStrand = boost::asio::strand<boost::asio::thread_pool::executor_type>;
 
 constexpr int kPublishLingerMs = 2000;
 constexpr int kControlMaxMessageBytes = 64 * 1024;
@@ -76,7 +75,7 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   StreamEntry(Daemon* d, std::string stream_id)
       : daemon(d),
         id(std::move(stream_id)),
-        strand(boost::asio::make_strand(d->workers_.get_executor())),
+        serial(SerialQueue::Create(d->workers_.get_executor())),
         metrics(std::make_shared<StreamMetrics>(id)) {}
 
   bool Publish(OutboundMessage message) override {
@@ -96,9 +95,7 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
         ticket->failed = true;
       }
       ticket->MarkDone();
-      boost::asio::post(self->strand, [self, ticket = std::move(ticket)] {
-        self->processor->OnSolveDone(ticket);
-      });
+      self->serial->Post([self, ticket = std::move(ticket)] { self->processor->OnSolveDone(ticket); });
     });
   }
 
@@ -117,7 +114,7 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   }
 
   // Queues `fn(processor)`, a message holding `bytes`, on the stream's
-  // strand; false when the stream's queue is full: `limit` messages, or
+  // serial queue; false when the stream's queue is full: `limit` messages, or
   // QueueCapBytes (a message always fits in an empty queue).
   template <typename F>
   bool Post(int limit, uint64_t bytes, F&& fn) {
@@ -129,28 +126,42 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
       return false;
     }
     auto self = shared_from_this();
-    boost::asio::post(strand, [self, bytes, fn = std::forward<F>(fn)]() mutable {
+    serial->Post([self, bytes, fn = std::forward<F>(fn)]() mutable {
       self->queued.fetch_sub(1, std::memory_order_relaxed);
       self->queued_bytes.fetch_sub(bytes, std::memory_order_relaxed);
-      self->busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
-      fn(*self->processor);
-      self->busy_since_ns.store(0, std::memory_order_relaxed);
-      self->taken.fetch_add(1, std::memory_order_relaxed);
+      self->Run(fn);
     });
     return true;
+  }
+  // Runs `fn(processor)` on the calling thread, after a serial->TryClaim()
+  // that returned true; then hands the queue back.
+  template <typename F>
+  void RunClaimed(F& fn) {
+    struct Release {  // however fn ends
+      SerialQueue* q;
+      ~Release() { q->Release(); }
+    } release{serial.get()};
+    Run(fn);
+  }
+  template <typename F>
+  void Run(F& fn) {
+    busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
+    fn(*processor);
+    busy_since_ns.store(0, std::memory_order_relaxed);
+    taken.fetch_add(1, std::memory_order_relaxed);
   }
 
   Daemon* daemon;
   std::string id;
-  WorkerStrand strand;
+  std::shared_ptr<SerialQueue> serial;
   std::shared_ptr<StreamMetrics> metrics;
-  std::unique_ptr<StreamProcessor> processor;  // used on `strand` only
+  std::unique_ptr<StreamProcessor> processor;  // used by `serial`'s tasks only
   std::atomic<int> queued{0};
   std::atomic<uint64_t> queued_bytes{0};       // what the queued messages hold
   std::atomic<uint64_t> queue_share_bytes{0};  // set by the processor (SetQueueShareBytes)
   std::atomic<uint64_t> taken{0};         // messages its worker has finished (progress)
   std::atomic<int64_t> busy_since_ns{0};  // start of the message its worker runs now; 0 = none
-  bool stalled = false;  // ingest thread only: its last wait for room timed out
+  bool stalled = false;  // the ingest_token_ holder only: its last wait for room timed out
 };
 
 template <typename F>
@@ -166,7 +177,7 @@ bool Daemon::PostOrWait(StreamEntry& entry, uint64_t bytes, F&& task) {
   // Stalled means stuck, not merely full: the stream's worker has been inside
   // one message for overload_wait_ms, or no worker finished anything for that
   // long. A stream whose queue is full while the workers run other streams
-  // (a strand runs its whole queue per turn, so with more streams than
+  // (a serial queue runs its whole queue per turn, so with more streams than
   // workers a turn can take longer than the wait) is only waiting for its
   // turn, and must lose nothing: the producers are held back meanwhile.
   const int64_t wait_ns = config_.overload_wait_ms * 1'000'000;
@@ -210,9 +221,11 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
       factory_(std::move(factory)),
       context_(1),
       sweep_timer_(io_),
+      ingest_watch_timer_(io_),
       workers_(static_cast<size_t>(std::max(1, config_.worker_threads))),
       solvers_(static_cast<size_t>(std::max(1, config_.solve_threads))),
-      global_log_limiter_(config_.log_interval_ms * 1'000'000) {
+      global_log_limiter_(config_.log_interval_ms * 1'000'000),
+      ingest_watch_limiter_(config_.log_interval_ms * 1'000'000) {
   control_log_limiter_ = RateLimiter(config_.log_interval_ms * 1'000'000);
   processor_options_.reorder_frames = config_.reorder_frames;
   processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
@@ -301,7 +314,7 @@ Status Daemon::Start() {
   };
   control_ = std::make_unique<ControlServer>(std::move(control), std::move(handlers));
   control_->Start();
-  ingest_thread_ = std::thread([this] { IngestLoop(); });
+  StartIngestThread();
   started_ = true;
   spdlog::info("mendd {} listening: ingest {}, publish {}, control {}", kDaemonVersion, bound_ingest_,
                bound_publish_, bound_control_);
@@ -420,10 +433,12 @@ Status Daemon::Run(bool handle_signals, const std::function<void()>& on_ready) {
     });
   }
   ScheduleSweep();
+  if (config_.inline_frames) ScheduleIngestWatch();
   if (on_ready) on_ready();
   io_.run();
   signals.cancel();
   sweep_timer_.cancel();
+  ingest_watch_timer_.cancel();
   Drain();
   if (drain_timed_out_)
     return Status::Unavailable("shutdown did not finish within drain-timeout-ms; a thread is stuck");
@@ -446,9 +461,44 @@ void Daemon::ScheduleSweep() {
       // Not bounded by the stream queue: an idle check must reach a stream
       // whose queue is full too (it is cheap and at most one per period).
       auto self = e;
-      boost::asio::post(e->strand, [self] { self->processor->OnIdleCheck(SteadyNowNs()); });
+      e->serial->Post([self] { self->processor->OnIdleCheck(SteadyNowNs()); });
     }
     ScheduleSweep();
+  });
+}
+
+void Daemon::StartIngestThread() {
+  std::lock_guard lock(ingest_threads_mu_);
+  ++ingest_live_;
+  ingest_threads_.emplace_back([this] {
+    IngestLoop();
+    std::lock_guard done(ingest_threads_mu_);
+    --ingest_live_;
+    ingest_threads_cv_.notify_all();
+  });
+}
+
+void Daemon::ScheduleIngestWatch() {
+  ingest_watch_timer_.expires_after(std::chrono::milliseconds(20));
+  ingest_watch_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec) return;
+    // The socket has been given up for a frame longer than a stream may keep
+    // the others waiting (overload_wait_ms): a new ingest thread takes it.
+    const int64_t since = ingest_free_since_ns_.load(std::memory_order_relaxed);
+    const int64_t limit_ns = std::max<int64_t>(config_.overload_wait_ms, 20) * 1'000'000;
+    const int64_t now = SteadyNowNs();
+    if (since != 0 && now - since >= limit_ns && !stop_ingest_.load(std::memory_order_relaxed)) {
+      ingest_free_since_ns_.store(now, std::memory_order_relaxed);  // the next one no sooner
+      ingest_takeovers_.fetch_add(1, std::memory_order_relaxed);
+      uint64_t suppressed = 0;
+      if (ingest_watch_limiter_.Allow("takeover", now, &suppressed))
+        spdlog::warn("ingest: a frame has run on the ingest thread for over {} ms (a session is "
+                     "slow or stuck); a new ingest thread reads the socket{}",
+                     limit_ns / 1'000'000,
+                     suppressed ? fmt::format(" ({} more since the last report)", suppressed) : "");
+      StartIngestThread();
+    }
+    ScheduleIngestWatch();
   });
 }
 
@@ -459,9 +509,12 @@ void Daemon::IngestLoop() {
   proto::IngestDecoder decoder(limits);
   proto::Ingest ingest;
   zmq::message_t message;
+  std::unique_lock token(ingest_token_);
+  ingest_free_since_ns_.store(0, std::memory_order_relaxed);
+  bool leading = true;
   auto drain_ready = [&](size_t budget) {
     size_t n = 0;
-    while (n < budget) {
+    while (n < budget && leading) {
       zmq::recv_result_t got;
       try {
         got = ingest_.recv(message, zmq::recv_flags::dontwait);
@@ -471,12 +524,12 @@ void Daemon::IngestLoop() {
         return false;
       }
       if (!got) return false;
-      HandleIngest(message, &decoder, ingest);
+      HandleIngest(message, &decoder, ingest, &token, &leading);
       ++n;
     }
-    return true;  // more may be waiting
+    return leading;  // more may be waiting
   };
-  while (!stop_ingest_.load(std::memory_order_relaxed)) {
+  while (leading && !stop_ingest_.load(std::memory_order_relaxed)) {
     try {
       zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0}};
       zmq::poll(items, 1, std::chrono::milliseconds(50));
@@ -488,13 +541,14 @@ void Daemon::IngestLoop() {
     }
     drain_ready(1024);
   }
+  if (!leading) return;  // another ingest thread reads the socket now
   // Shutdown: take what the producers already delivered, then stop.
   while (drain_ready(1 << 16)) {
   }
 }
 
-void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder,
-                          proto::Ingest& ingest) {
+void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest,
+                          std::unique_lock<std::mutex>* token, bool* leading) {
   const int64_t receive_time_ns = RealtimeNowNs();
   const int64_t t0 = SteadyNowNs();
   messages_in_.fetch_add(1, std::memory_order_relaxed);
@@ -542,6 +596,20 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     auto task = [in = std::move(in)](StreamProcessor& p) mutable {
       p.OnFrame(std::move(in), SteadyNowNs());
     };
+    if (config_.inline_frames && entry->serial->TryClaim()) {
+      // Nothing of the stream queued or running: run it here (see daemon.h,
+      // "Who runs a frame"), the socket given up meanwhile.
+      ingest_free_since_ns_.store(SteadyNowNs(), std::memory_order_relaxed);
+      token->unlock();
+      entry->RunClaimed(task);
+      frames_run_by_ingest_.fetch_add(1, std::memory_order_relaxed);
+      if (token->try_lock()) {
+        ingest_free_since_ns_.store(0, std::memory_order_relaxed);
+      } else {
+        *leading = false;  // taken over meanwhile
+      }
+      return;
+    }
     if (!PostOrWait(*entry, bytes, std::move(task))) {
       entry->metrics->AddReject("overloaded");
       uint64_t suppressed = 0;
@@ -662,7 +730,21 @@ void Daemon::Drain() {
   drained_ = true;
   const int64_t deadline_ns = SteadyNowNs() + config_.drain_timeout_ms * 1'000'000;
   stop_ingest_.store(true);
-  if (ingest_thread_.joinable()) ingest_thread_.join();
+  {
+    // Every ingest thread returns within a poll (50 ms), or once the frame it
+    // runs returns; one stuck in a session past the deadline is left behind.
+    std::unique_lock lock(ingest_threads_mu_);
+    const auto wait = std::chrono::nanoseconds(std::max<int64_t>(0, deadline_ns - SteadyNowNs()));
+    if (!ingest_threads_cv_.wait_for(lock, wait, [&] { return ingest_live_ == 0; })) {
+      drain_timed_out_ = true;
+      spdlog::critical("an ingest thread did not stop within drain-timeout-ms {} (a session is stuck)",
+                       config_.drain_timeout_ms);
+      for (std::thread& t : ingest_threads_) t.detach();
+    } else {
+      for (std::thread& t : ingest_threads_) t.join();
+    }
+    ingest_threads_.clear();
+  }
   if (control_) control_->Stop();
   // Let queued window solves finish (at most one per stream) rather than
   // abandon them: a stream waiting for a late solve (wait_for_late_solves)
@@ -679,7 +761,7 @@ void Daemon::Drain() {
   }
   for (auto& e : entries) {
     auto self = e;
-    boost::asio::post(e->strand, [self] { self->processor->OnShutdown(SteadyNowNs()); });
+    e->serial->Post([self] { self->processor->OnShutdown(SteadyNowNs()); });
   }
   if (!JoinBefore(workers_, deadline_ns)) {
     // A session that never returns: publish what the others drained and give up.
@@ -726,6 +808,8 @@ Status Daemon::BuildStatus(const std::string& stream_id, mend::v1::StatusReply* 
   reply->set_memory_budget_bytes(processor_options_.memory_budget->limit());
   reply->set_memory_reserved_bytes(processor_options_.memory_budget->reserved());
   reply->set_memory_lingering_bytes(processor_options_.memory_budget->lingering());
+  reply->set_frames_run_by_ingest(frames_run_by_ingest_.load(std::memory_order_relaxed));
+  reply->set_ingest_takeovers(ingest_takeovers_.load(std::memory_order_relaxed));
   for (auto& e : entries) {
     StreamStatsSnapshot snapshot = e->metrics->Snapshot();
     snapshot.queue_bytes = e->queued_bytes.load(std::memory_order_relaxed);
@@ -757,9 +841,7 @@ Result<uint64_t> Daemon::ResetStream(const std::string& stream_id) {
   auto promise = std::make_shared<std::promise<uint64_t>>();
   auto future = promise->get_future();
   auto self = entry;
-  boost::asio::post(entry->strand, [self, promise] {
-    promise->set_value(self->processor->OnReset(SteadyNowNs()));
-  });
+  self->serial->Post([self, promise] { promise->set_value(self->processor->OnReset(SteadyNowNs())); });
   if (future.wait_for(std::chrono::seconds(5)) != std::future_status::ready)
     return Status::Unavailable("stream '" + stream_id + "' did not answer the reset within 5 s");
   return future.get();

@@ -3,30 +3,44 @@
 // timer, and every thread:
 //
 //   ingest thread   reads the PULL socket, decodes each IngestMessage once
-//                   (proto/codec.h), routes it to its stream's strand; counts
+//                   (proto/codec.h), routes it to its stream's serial queue (or runs a
+//                   frame itself, "Who runs a frame" below); counts
 //                   what cannot be routed (malformed bytes, unknown streams)
-//   worker pool     `workers` threads; each stream has its own strand on it,
-//                   so a stream's messages run in order, one at a time, and a
-//                   slow stream occupies one thread while the others go on.
-//                   The strand runs the stream's StreamProcessor
+//   worker pool     `workers` threads; each stream has its own serial queue
+//                   on it (serial_queue.h), so a stream's messages run in
+//                   order, one at a time, and a slow stream occupies one
+//                   thread while the others go on. The queue runs the
+//                   stream's StreamProcessor
 //   (ingest, workers and publisher run at nice `frame_threads_nice` if set)
 //   solve pool      `solve_threads` low-priority (nice 10) threads running
-//                   window solves; results are adopted back on the strand
+//                   window solves; results are adopted back on the stream's queue
 //   publisher       the PUB socket: a worker sends its frame itself when the
 //                   socket is free, else its publisher thread sends the
 //                   queue in order (publisher.h)
 //   control thread  the REP socket (control_server.h)
 //   ZAP thread      with CURVE only: accepts allowlisted client keys
 //                   (zap_handler.h); one request per handshake, never per frame
-//   Run()'s caller  the io_context: signals and the idle sweep
+//   Run()'s caller  the io_context: signals, the idle sweep and the ingest
+//                   watch (a new ingest thread when a frame keeps one away)
 //
 // Bounded everywhere: ingest RCVHWM, a per-stream queue of messages waiting
-// for the strand (in messages, and in bytes by the stream's share of the
+// for the stream's queue (in messages, and in bytes by the stream's share of the
 // memory budget, memory_budget.h; when full the ingest thread waits up to
 // overload_wait_ms, which holds back the producers; past that: rejected
 // "overloaded"), the publisher queue (beyond: "publish_overflow"), PUB
 // SNDHWM per subscriber, ZMQ_MAXMSGSIZE on ingest
 // (a peer sending more is disconnected by ZeroMQ; it reconnects by itself).
+//
+// Who runs a frame (inline_frames, default on): a frame whose stream has
+// nothing queued or running is run by the ingest thread that read it (it
+// claims the stream's queue), not handed to a sleeping worker: on this kind of
+// VM a thread woken after a frame's interval starts 70-90 us later
+// (docs/cost-rounds.md), half of what mendd added at 120 Hz. The ingest thread
+// gives up the socket while it runs the frame (`ingest_token_`); if a frame
+// keeps it away for overload_wait_ms (a stuck session), a new ingest thread
+// takes the socket over, so other streams are not held up by more than that,
+// and the first one ends once its frame returns. A stream that is busy gets
+// its frames queued for its worker as before, in order behind what it runs.
 //
 // Shutdown (signal or RequestStop): the ingest thread reads what is already
 // queued and stops; queued window solves finish; every stream is drained
@@ -38,6 +52,7 @@
 #define MEND_SERVER_DAEMON_H_
 
 #include <atomic>
+#include <condition_variable>
 #include <functional>
 #include <map>
 #include <memory>
@@ -45,6 +60,7 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -93,9 +109,17 @@ class Daemon {
   struct StreamEntry;
   friend struct StreamEntry;
 
+  // Runs while this thread holds the ingest socket (ingest_token_); returns
+  // when stopping, or when it ran a frame inline and another ingest thread
+  // had taken the socket meanwhile.
   void IngestLoop();
-  void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest);
-  // Posts `task`, a message holding `bytes`, to the stream's strand, waiting
+  void StartIngestThread();
+  // *token: the ingest socket's; HandleIngest may give it up to run a frame
+  // and sets *leading = false if it could not take it back.
+  void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest,
+                    std::unique_lock<std::mutex>* token, bool* leading);
+  void ScheduleIngestWatch();
+  // Posts `task`, a message holding `bytes`, to the stream's queue, waiting
   // for room as DaemonConfig::overload_wait_ms says; false when the message
   // must be rejected.
   template <typename F>
@@ -136,10 +160,21 @@ class Daemon {
 
   boost::asio::io_context io_;
   boost::asio::steady_timer sweep_timer_;
+  boost::asio::steady_timer ingest_watch_timer_;  // with inline_frames: ScheduleIngestWatch
   boost::asio::thread_pool workers_;
   boost::asio::thread_pool solvers_;
 
-  std::thread ingest_thread_;
+  // Held by the thread that reads the ingest socket (the ingest thread, or the
+  // one that took over from it); see "Who runs a frame".
+  std::mutex ingest_token_;
+  // When the ingest thread gave the socket up to run a frame; 0 while held.
+  std::atomic<int64_t> ingest_free_since_ns_{0};
+  std::mutex ingest_threads_mu_;
+  std::condition_variable ingest_threads_cv_;
+  std::vector<std::thread> ingest_threads_;  // every one started (joined at Drain)
+  int ingest_live_ = 0;                      // of them, not yet returned (ingest_threads_mu_)
+  std::atomic<uint64_t> frames_run_by_ingest_{0};
+  std::atomic<uint64_t> ingest_takeovers_{0};
   std::atomic<bool> stop_ingest_{false};
   bool started_ = false;
   bool drained_ = false;
@@ -152,7 +187,8 @@ class Daemon {
   std::map<std::string, uint64_t> global_rejects_;
   std::atomic<uint64_t> messages_in_{0};
   std::atomic<bool> priority_warned_{false};
-  RateLimiter global_log_limiter_;  // ingest thread only
+  RateLimiter global_log_limiter_;  // the thread holding ingest_token_ only
+  RateLimiter ingest_watch_limiter_;  // Run()'s thread only
 };
 
 }  // namespace mend::server

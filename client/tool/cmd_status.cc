@@ -80,6 +80,8 @@ int RunStatus(const Args& args) {
                     ",\"memory_budget_bytes\":" + std::to_string(s.memory_budget_bytes()) +
                     ",\"memory_reserved_bytes\":" + std::to_string(s.memory_reserved_bytes()) +
                     ",\"memory_lingering_bytes\":" + std::to_string(s.memory_lingering_bytes()) +
+                    ",\"frames_run_by_ingest\":" + std::to_string(s.frames_run_by_ingest()) +
+                    ",\"ingest_takeovers\":" + std::to_string(s.ingest_takeovers()) +
                     ",\"rejects\":" + RejectsJson(s.rejects()) + ",\"streams\":[";
     for (int i = 0; i < s.streams_size(); ++i) {
       const auto& t = s.streams(i);
@@ -110,6 +112,10 @@ int RunStatus(const Args& args) {
   std::printf("mendd %s, up %.1f s, %llu messages in; rejects without a stream: %s\n",
               s.version().c_str(), s.uptime_ns() / 1e9,
               static_cast<unsigned long long>(s.messages_in()), RejectsText(s.rejects()).c_str());
+  std::printf("frames run by the ingest thread (their stream idle): %llu; ingest takeovers (a frame "
+              "ran past --overload-wait-ms): %llu\n",
+              static_cast<unsigned long long>(s.frames_run_by_ingest()),
+              static_cast<unsigned long long>(s.ingest_takeovers()));
   std::printf("streams' memory: %.1f of %.1f MiB (--max-memory-mb)", s.memory_reserved_bytes() / 1048576.0,
               s.memory_budget_bytes() / 1048576.0);
   if (s.memory_lingering_bytes() > 0)

@@ -44,6 +44,7 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
                                          {{"--idle-timeout-ms", "1"}, "idle-timeout-ms"},
                                          {{"--workers", "0"}, "workers"},
                                          {{"--memory-wait-ms", "-1"}, "memory-wait-ms"},
+                                         {{"--inline-frames", "2"}, "inline-frames"},
                                          {{"--memory-wait-ms", "60001"}, "memory-wait-ms"},
                                          {{"--max-message-bytes", "10"}, "max-message-bytes"},
                                          {{"--max-memory-mb", "-1"}, "max-memory-mb"},

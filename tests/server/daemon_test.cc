@@ -341,6 +341,48 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
   EXPECT_EQ(status->memory_reserved_bytes(), small);
 }
 
+// A frame whose stream has nothing queued or running is run by the ingest
+// thread itself (--inline-frames 1, the default): frames sent one at a time,
+// each awaited, all go that way, and come back as through a worker (in
+// order, observed values bit for bit). With --inline-frames 0 none does.
+TEST_F(DaemonTest, AnIdleStreamsFrameIsRunByTheIngestThreadUnlessTurnedOff) {
+  for (const int inline_frames : {1, 0}) {
+    SCOPED_TRACE("inline-frames " + std::to_string(inline_frames));
+    config_.inline_frames = inline_frames;
+    StartDaemon();
+    auto producer = client::Producer::Connect(daemon_->bound_ingest());
+    auto sub = client::Subscriber::Connect(daemon_->bound_publish());
+    auto control = client::ControlClient::Connect(daemon_->bound_control());
+    ASSERT_TRUE(producer.ok() && sub.ok() && control.ok());
+    Handshake(*producer, *sub, Info("one", 5), 1);
+    constexpr int kFrames = 40;
+    for (int q = 0; q < kFrames; ++q) {
+      ASSERT_TRUE(producer->SendFrame("one", 1, MakeFrame(q, 5)).ok());
+      const streaming::Frame expect = MakeFrame(q, 5);
+      for (;;) {
+        auto event = sub->Receive(5000ms);
+        ASSERT_TRUE(event.ok() && event->has_value()) << "frame " << q << " never came back";
+        const auto* f = (*event)->frame();
+        if (!f) continue;
+        ASSERT_EQ(f->frame.input.sequence, uint64_t(q));
+        for (int m = 0; m < 5; ++m) {
+          if (!expect.observed[m]) continue;
+          for (int c = 0; c < 3; ++c)
+            ASSERT_EQ(f->frame.position_mm[3 * m + c], expect.position_mm[3 * m + c]);
+        }
+        break;
+      }
+    }
+    auto status = control->Status("");
+    ASSERT_TRUE(status.ok()) << status.status().ToString();
+    EXPECT_EQ(status->frames_run_by_ingest(), inline_frames ? uint64_t(kFrames) : 0u);
+    EXPECT_EQ(status->ingest_takeovers(), 0u);
+    daemon_->RequestStop();
+    thread_.join();
+    daemon_.reset();
+  }
+}
+
 // The engine's session, except that its first push waits for `gate`: the
 // stream's worker is stuck there while the test fills the stream's queue.
 class GatedSession : public streaming::Session {
@@ -579,6 +621,12 @@ TEST_F(DaemonTest, AStreamsQueueHoldsNoMoreBytesThanItsShare) {
     got.push_back(f->frame.input.sequence);
   }
   for (int q = 0; q < kWalk; ++q) ASSERT_EQ(got[q], uint64_t(q));
+  // slow's first frame found its stream idle, so the ingest thread ran it
+  // (--inline-frames) and is stuck in it: walk's frames got through because
+  // a new ingest thread took the socket over.
+  auto global = control->Status("");
+  ASSERT_TRUE(global.ok());
+  EXPECT_GE(global->ingest_takeovers(), 1u);
 
   // The worker goes on: the queued frames are rejected for their shape.
   open.set_value();
