@@ -469,10 +469,17 @@ void Daemon::ScheduleSweep() {
 
 void Daemon::StartIngestThread() {
   std::lock_guard lock(ingest_threads_mu_);
+  std::erase_if(ingest_threads_, [](const std::unique_ptr<IngestThread>& t) {
+    if (!t->done) return false;
+    t->thread.join();  // it returned: only its last few instructions are left
+    return true;
+  });
   ++ingest_live_;
-  ingest_threads_.emplace_back([this] {
+  auto* self = ingest_threads_.emplace_back(std::make_unique<IngestThread>()).get();
+  self->thread = std::thread([this, self] {
     IngestLoop();
     std::lock_guard done(ingest_threads_mu_);
+    self->done = true;
     --ingest_live_;
     ingest_threads_cv_.notify_all();
   });
@@ -739,9 +746,13 @@ void Daemon::Drain() {
       drain_timed_out_ = true;
       spdlog::critical("an ingest thread did not stop within drain-timeout-ms {} (a session is stuck)",
                        config_.drain_timeout_ms);
-      for (std::thread& t : ingest_threads_) t.detach();
+      // Left behind as the pools' joiners are (JoinBefore); mendd exits 1.
+      for (auto& t : ingest_threads_) {
+        t->thread.detach();
+        (void)t.release();  // still written by its thread when (if) it returns
+      }
     } else {
-      for (std::thread& t : ingest_threads_) t.join();
+      for (auto& t : ingest_threads_) t->thread.join();
     }
     ingest_threads_.clear();
   }

@@ -171,8 +171,14 @@ class Daemon {
   std::atomic<int64_t> ingest_free_since_ns_{0};
   std::mutex ingest_threads_mu_;
   std::condition_variable ingest_threads_cv_;
-  std::vector<std::thread> ingest_threads_;  // every one started (joined at Drain)
-  int ingest_live_ = 0;                      // of them, not yet returned (ingest_threads_mu_)
+  struct IngestThread {
+    std::thread thread;
+    bool done = false;  // returned (ingest_threads_mu_)
+  };
+  // Those started and not yet joined: one that returned is joined when the
+  // next one starts, the rest at Drain.
+  std::vector<std::unique_ptr<IngestThread>> ingest_threads_;
+  int ingest_live_ = 0;  // of them, not yet returned (ingest_threads_mu_)
   std::atomic<uint64_t> frames_run_by_ingest_{0};
   std::atomic<uint64_t> ingest_takeovers_{0};
   std::atomic<bool> stop_ingest_{false};
