@@ -84,7 +84,7 @@ struct DaemonConfig {
   // less per frame: tens of microseconds at the capture rate on a VM; see
   // daemon.h, "Who runs a frame"). 0: every message goes through a worker.
   int inline_frames = 1;
-  int worker_threads = 2;  // run the per-stream sessions (one strand per stream)
+  int worker_threads = 2;  // run the per-stream sessions (one serial queue per stream)
   int solve_threads = 1;   // run background window solves at low priority (nice 10)
   // Nice value of the per-frame threads (ingest, workers, publisher); 0 =
   // unchanged. Negative values (higher priority than the rest of the machine)

@@ -12,7 +12,7 @@
 // thread woken from sleep costs tens of microseconds, and milliseconds when
 // the machine is busy; docs/cost-rounds.md, "Through the daemon"). Otherwise
 // the message is queued behind the others and the publisher thread sends the
-// queue in order. A stream's messages come from one strand, one after the
+// queue in order. A stream's messages come from its serial queue, one after the
 // other, so the queue-or-send rule keeps each stream's order: a message is
 // sent inline only when nothing sent before it is still waiting or in flight.
 //

@@ -19,7 +19,7 @@
 // Every frame accepted is released exactly once, in increasing sequence order.
 //
 // Cost: O(log reorder_frames) per frame; memory: reorder_frames frames.
-// Thread safety: none; the stream's strand owns it.
+// Thread safety: none; the stream's serial queue owns it.
 #ifndef MEND_SERVER_SEQUENCER_H_
 #define MEND_SERVER_SEQUENCER_H_
 

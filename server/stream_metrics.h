@@ -1,8 +1,9 @@
 // StreamMetrics: the statistics of one stream, shared between the threads
-// that touch the stream: its worker strand (frames in, fills, rejects, gaps),
-// the ingest thread (rejects before the strand: "overloaded"), whichever
-// thread sends its messages (the worker itself, or the publisher thread when
-// the socket is busy: frames out, added latency) and the control thread
+// that touch the stream: whichever runs its serial queue's tasks, a worker or
+// the ingest thread (frames in, fills, rejects, gaps), the ingest thread
+// (rejects before the queue: "overloaded"), whichever thread sends its
+// messages (the one that ran the frame, or the publisher thread when the
+// socket is busy: frames out, added latency) and the control thread
 // (reads a snapshot). Every access takes one uncontended mutex; writers batch their
 // updates so a frame costs one lock per thread it crosses.
 //
@@ -48,7 +49,7 @@ struct LatencyPercentiles {
 enum class StreamState { kActive, kIdle, kEnded };
 const char* StreamStateName(StreamState s);
 
-// What the strand, ingest and sending threads write; what status reads.
+// What the stream's queue, ingest and sending threads write; what status reads.
 struct StreamStatsSnapshot {
   std::string stream_id;
   uint64_t epoch = 0;

@@ -33,7 +33,7 @@
 // Window solves: after each push the processor takes the session's due
 // window solve, if any, and hands it to the sink as a SolveTicket (the sink
 // runs it elsewhere, marks it done and calls OnSolveDone on this processor's
-// strand). A solve returning after its session was replaced is discarded.
+// queue). A solve returning after its session was replaced is discarded.
 // A solve still running when its session is dropped keeps its part of the
 // memory budget until it finishes (SolveTicket::memory, a lingering hold
 // given back by MarkDone); a session, of this stream or another, that does
@@ -45,8 +45,8 @@
 // (streaming::FillByStreaming); otherwise the per-frame path never waits and a
 // late solve is adopted when it arrives (counted as late).
 //
-// Thread safety: none; one strand owns a processor. The metrics object is
-// shared and thread safe. The sink is called on the owning strand.
+// Thread safety: none; one serial queue (server/serial_queue.h) owns a processor. The metrics object is
+// shared and thread safe. The sink is called from the owning queue's tasks.
 #ifndef MEND_SERVER_STREAM_PROCESSOR_H_
 #define MEND_SERVER_STREAM_PROCESSOR_H_
 
@@ -86,7 +86,7 @@ struct SolveTicket {
   // The solve's thread, once Run() returned. A solve whose session was
   // dropped meanwhile frees its job and gives its share back here, at once:
   // nothing will adopt it, and a stream waiting for memory
-  // (MemoryBudget::ReserveWaiting) need not wait for the processor's strand.
+  // (MemoryBudget::ReserveWaiting) need not wait for the processor's queue.
   void MarkDone() {
     MemoryHold freed;  // declared first, so destroyed after the job
     std::unique_ptr<streaming::WindowSolveJob> gone;
@@ -105,7 +105,7 @@ struct SolveTicket {
     std::lock_guard lock(mu);
     return dropped;
   }
-  // The processor's strand, dropping the session while this solve may still
+  // The processor's queue, dropping the session while this solve may still
   // run: a running solve keeps `bytes` of `budget` (a lingering hold) until
   // MarkDone; a finished one frees its job now and keeps nothing. Whether it
   // kept them (if not, the caller gives them back with the session's share).
@@ -128,7 +128,7 @@ struct SolveTicket {
   std::condition_variable cv;
   bool done = false;
   bool dropped = false;  // its session is gone (under mu)
-  bool taken = false;  // adopted or discarded (processor's strand only)
+  bool taken = false;  // adopted or discarded (processor's queue only)
 };
 
 // Where a processor's output goes.
@@ -141,7 +141,7 @@ class StreamSink {
   virtual bool Publish(OutboundMessage message) = 0;
   // Runs ticket->job->Run() off this thread (setting ticket->failed if it
   // throws), then ticket->MarkDone(), then OnSolveDone(ticket) on the
-  // processor's strand.
+  // processor's queue.
   virtual void SubmitSolve(std::shared_ptr<SolveTicket> ticket) = 0;
   // The bound in bytes of the stream's queue of messages (its part of the
   // stream's memory budget share; 0 while it has no session): the queue may

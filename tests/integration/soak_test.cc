@@ -327,7 +327,7 @@ TEST(MenddSoakSlow, EightStreamsOfAMillionFramesArriveCompleteWithFlatMemory) {
 
 // More streams than workers, each sent at full speed with no flow control:
 // every stream's queue (--stream-queue, 4096) fills and stays full while the
-// two workers run the other streams (a strand runs its whole queue per turn,
+// two workers run the other streams (a serial queue runs its whole queue per turn,
 // which can take longer than --overload-wait-ms). That is a busy daemon, not a
 // stuck one: the producers must be held back and nothing rejected
 // "overloaded". (Before mendd told the two apart, this lost frames.) Only
@@ -393,7 +393,7 @@ TEST(MenddOverload, EightStreamsAtFullSpeedLoseNothingWhileTheWorkersAreBusy) {
   ASSERT_TRUE(control.ok());
   // Wait (bounded) until every stream has ended and its last frames have left
   // the publish queue, then check mendd's counts. A stream is "ended" once its
-  // strand has flushed the lookahead to the publisher; frames_out counts what
+  // queue has flushed the lookahead to the publisher; frames_out counts what
   // the publisher thread has sent, which can trail it by the lookahead's
   // frames (frames_pending says so meanwhile).
   mend::v1::StatusReply reply;

@@ -1,5 +1,5 @@
 // The daemon in process, on real loopback sockets, driven by the client
-// library: the wiring (ingest thread, strands, publisher, control) end to end.
+// library: the wiring (ingest thread, per-stream serial queues, publisher, control) end to end.
 #include "server/daemon.h"
 
 #include <gtest/gtest.h>

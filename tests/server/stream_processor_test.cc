@@ -392,7 +392,7 @@ TEST(StreamProcessor, MemoryBudgetIsHeldThroughResetsAndGivenBackAtTheEnd) {
 // the sink. A window solve still running when its session is dropped keeps
 // its part of the share until it finishes, so a stream starting then cannot
 // take memory the solve still holds; the part comes back when the solve's
-// thread marks it done, before the processor's strand hears of it.
+// thread marks it done, before the processor's queue hears of it.
 TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
   auto opts = Options(50.0);
   opts.queue_frames = 1000;
@@ -435,7 +435,7 @@ TEST(StreamProcessor, QueueAndARunningSolveOfADroppedSessionAreInTheBudget) {
 }
 
 // A solve that finished before its session is dropped (its completion still
-// on the way to the strand) keeps nothing: its job goes at once and its part
+// on the way to the queue) keeps nothing: its job goes at once and its part
 // comes back with the session's share.
 TEST(StreamProcessor, ASolveDoneBeforeItsSessionIsDroppedKeepsNothing) {
   auto opts = Options(50.0);
@@ -754,7 +754,7 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
       fx.processor.OnFrame(std::move(in), 0);
       for (auto& t : fx.sink.deferred) {
         if (wait) {
-          // Run elsewhere; its completion never reaches the strand, so only
+          // Run elsewhere; its completion never reaches the queue, so only
           // waiting for it at the due frame can adopt it.
           runners.emplace_back([t] {
             t->job->Run();
