@@ -491,11 +491,13 @@ void Daemon::ScheduleIngestWatch() {
     if (ec) return;
     // The socket has been given up for a frame longer than a stream may keep
     // the others waiting (overload_wait_ms): a new ingest thread takes it.
-    const int64_t since = ingest_free_since_ns_.load(std::memory_order_relaxed);
+    int64_t since = ingest_free_since_ns_.load(std::memory_order_relaxed);
     const int64_t limit_ns = std::max<int64_t>(config_.overload_wait_ms, 20) * 1'000'000;
     const int64_t now = SteadyNowNs();
-    if (since != 0 && now - since >= limit_ns && !stop_ingest_.load(std::memory_order_relaxed)) {
-      ingest_free_since_ns_.store(now, std::memory_order_relaxed);  // the next one no sooner
+    // The next takeover no sooner than limit_ns from now; and none if the
+    // socket was taken back meanwhile (since changed to 0).
+    if (since != 0 && now - since >= limit_ns && !stop_ingest_.load(std::memory_order_relaxed) &&
+        ingest_free_since_ns_.compare_exchange_strong(since, now, std::memory_order_relaxed)) {
       ingest_takeovers_.fetch_add(1, std::memory_order_relaxed);
       uint64_t suppressed = 0;
       if (ingest_watch_limiter_.Allow("takeover", now, &suppressed))
