@@ -655,6 +655,10 @@ struct Track {
   int64_t decided_back = -1;  // return frame the fusion weights were measured for
   double model_miss = 0;      // backtested miss of model-guided bridging (mm)
   double plain_miss = 0;      // ... of plain interpolation (mm)
+  double carry_miss = 0;      // ... of the rigid carry's bridge (mm; CarryBridge)
+  double plain_now = 0;       // plain interpolation's miss for the neighbours over the span (mm)
+  std::vector<int> carry_nb;  // the markers the carry's bridge moves with (CarryBridge) ...
+  int64_t carry_back = -1;    // ... chosen for the return at this frame
   int64_t fitted_at = -1;     // frame the local model was last fitted at
   std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
   int64_t failed_at = -1;              // ... and its frame (-1: none)
@@ -1763,6 +1767,101 @@ class SessionImpl final : public Session {
     return n ? sum / n : 0.0;
   }
 
+  // Point p at frame `from` moved to frame `to` with the rigid motion of the
+  // markers `nb` (those of them known in both frames, `skip` left out):
+  // translation only with fewer than 3, held with none.
+  Vector3d CarryWith(const Vector3d& p, const std::vector<int>& nb, int skip, int64_t from, int64_t to) const {
+    Eigen::Matrix3Xd& a = carry_from_;
+    Eigen::Matrix3Xd& b = carry_to_;
+    a.resize(3, static_cast<Eigen::Index>(nb.size()));
+    b.resize(3, static_cast<Eigen::Index>(nb.size()));
+    Eigen::Index n = 0;
+    for (int k : nb) {
+      Vector3d x, y;
+      if (k == skip || !KnownAt(k, from, &x) || !KnownAt(k, to, &y)) continue;
+      a.col(n) = x;
+      b.col(n) = y;
+      ++n;
+    }
+    if (n == 0) return p;
+    if (n < a.cols()) {
+      a.conservativeResize(3, n);
+      b.conservativeResize(3, n);
+    }
+    return FitRigid(a, b).Apply(p);
+  }
+
+  // The marker carried with its nearest markers, bridged to its return: its
+  // value at t - 1 moved with the rigid motion of the markers tr.carry_nb
+  // from t - 1 to t (CarryWith), plus the share 1 / h of what the same carry
+  // misses at the return `back` (h = back - (t - 1)): the carry's residual
+  // interpolated linearly from 0 at t - 1 to the return. Re-anchored on the
+  // value published every frame, it stays on the same line. False if the
+  // marker is not known at t - 1 or at back, or has no markers to move with.
+  bool CarryBridge(int m, int64_t t, int64_t back, Vector3d* value) const {
+    const Track& tr = tracks_[m];
+    Vector3d x0, x1;
+    if (tr.carry_nb.empty() || !KnownAt(m, t - 1, &x0) || !KnownAt(m, back, &x1)) return false;
+    const double h = double(back - (t - 1));
+    const Vector3d miss_at_back = x1 - CarryWith(x0, tr.carry_nb, -1, t - 1, back);
+    *value = CarryWith(x0, tr.carry_nb, -1, t - 1, t) + miss_at_back / h;
+    return true;
+  }
+
+  // The markers m's bridge over [t-1, back] moves with (CarryBridge): its
+  // carry_neighbours nearest markers observed at t - 1 and at back.
+  void ChooseCarryNeighbours(int m, int64_t t, int64_t back, std::vector<int>* out) const {
+    NearestKnown(m, t - 1, [&](int k) { return ObservedAt(t - 1, k) && ObservedAt(back, k); },
+                 opt_.carry_neighbours, out);
+  }
+
+  // The miss at mid-span of CarryBridge with the markers `nb` over gaps of
+  // h frames (the mean, mm): on m's own recent history where it has enough
+  // such spans (as Backtest does for a predictor); and for the markers in
+  // `probe` over this very span [t-1, back], each carried with nb but
+  // itself. The larger of the two, or the second alone without a history
+  // (a marker gone for most of the window); +inf without either.
+  double CarryMiss(int m, const std::vector<int>& nb, const std::vector<int>& probe, int64_t t,
+                   int64_t back) const {
+    const int64_t h = back - (t - 1);
+    double then = std::numeric_limits<double>::infinity();
+    {
+      const int64_t first = std::max<int64_t>(ring_base_ + 1, t - opt_.window_frames);
+      const int64_t last = t - 2 - h;
+      constexpr int kSamples = 12;
+      const int64_t stride = std::max<int64_t>(1, (last - first) / kSamples);
+      const int64_t half = h / 2;
+      const double share = double(half) / double(h);
+      double sum = 0;
+      int n = 0;
+      for (int64_t a = last; last >= first && a >= first && n < kSamples; a -= stride) {
+        Vector3d x0, x1, mid;
+        if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
+        if (!KnownAt(m, a, &x0) || !KnownAt(m, a + h, &x1) || !KnownAt(m, a + half, &mid)) continue;
+        const Vector3d guess = CarryWith(x0, nb, m, a, a + half) + share * (x1 - CarryWith(x0, nb, m, a, a + h));
+        sum += (guess - mid).norm();
+        ++n;
+      }
+      if (n >= 3) then = sum / n;
+    }
+    double now = std::numeric_limits<double>::infinity();
+    const int64_t mid = (t - 1 + back) / 2;
+    if (mid > t - 1) {
+      const double share = double(mid - (t - 1)) / double(h);
+      double sum = 0;
+      int n = 0;
+      for (int k : probe) {
+        Vector3d a, b, c;
+        if (!KnownAt(k, t - 1, &a) || !KnownAt(k, back, &b) || !KnownAt(k, mid, &c)) continue;
+        const Vector3d guess = CarryWith(a, nb, k, t - 1, mid) + share * (b - CarryWith(a, nb, k, t - 1, back));
+        sum += (guess - c).norm();
+        ++n;
+      }
+      if (n) now = sum / n;
+    }
+    return std::isfinite(then) ? std::max(then, now) : now;
+  }
+
   void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
     Track& tr = tracks_[m];
     const Frame& in = slot->in;
@@ -1905,26 +2004,42 @@ class SessionImpl final : public Session {
     Vector3d value;
     double model_err = 0;
     if (back >= 0) {
-      // 2a. Bridge the gap. Model-guided and plain interpolation are fused
-      // with inverse-variance weights: the model's miss comes from a backtest
-      // on the marker's own history, plain interpolation's from the same
-      // backtest and from how hard this span is for the neighbours.
+      // 2a. Bridge the gap. Model-guided and plain interpolation (and over a
+      // long span the rigid carry, CarryBridge) are fused with
+      // inverse-variance weights: the model's miss comes from a backtest on
+      // the marker's own history, plain interpolation's from the same
+      // backtest and from how hard this span is for the neighbours, the
+      // carry's from both (CarryMiss).
       Vector3d plain;
       BridgeWith(Predictor::kNone, lm, m, t, back, &plain);
       Vector3d guided;
       const bool have_guided = choice != Predictor::kNone && BridgeWith(choice, lm, m, t, back, &guided);
-      if (have_guided) {
-        if (tr.decided_back != back || tr.predictor != choice || gap_start) {
+      // Over a long span, the marker carried with its nearest markers too
+      // (CarryBridge): where the model is poor (few training frames) and the
+      // body travels, it misses by far less than either.
+      Vector3d carried = Vector3d::Zero();
+      bool have_carried = false;
+      if (opt_.bridge_carry_frames > 0 && back - (t - 1) > opt_.bridge_carry_frames) {
+        if (tr.carry_back != back || gap_start) {
+          ChooseCarryNeighbours(m, t, back, &tr.carry_nb);
+          tr.carry_back = back;
+        }
+        have_carried = CarryBridge(m, t, back, &carried);
+      }
+      if (have_guided || have_carried) {
+        const Predictor decided_for = have_guided ? choice : Predictor::kHold;
+        if (tr.decided_back != back || tr.predictor != decided_for || gap_start) {
           const int64_t h = back - (t - 1);
-          tr.model_miss = Backtest(choice, lm, m, t, h);
+          tr.model_miss = have_guided ? Backtest(choice, lm, m, t, h) : std::numeric_limits<double>::infinity();
           std::vector<int> probe_markers;
-          if (choice == Predictor::kLocal)
+          if (have_guided && choice == Predictor::kLocal)
             probe_markers = lm.neighbours;
           else
             NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
           const double plain_then = Backtest(Predictor::kNone, lm, m, t, h);
           const double plain_now = PlainMissNow(probe_markers, t, back);
           tr.plain_miss = std::max(plain_then, plain_now);
+          tr.plain_now = plain_now;
           // A span harder to interpolate than the marker's own history
           // (its neighbours' plain miss over this very span above the
           // marker's backtested one: the body moves faster now) is harder
@@ -1936,14 +2051,42 @@ class SessionImpl final : public Session {
           if (opt_.bridge_span_difficulty && std::isfinite(plain_then) && plain_then > 0 &&
               std::isfinite(tr.model_miss) && plain_now > plain_then)
             tr.model_miss *= plain_now / plain_then;
+          if (have_carried) {
+            // Scaled by the span's difficulty as the model's miss is (above):
+            // its backtest, too, was measured on easier spans.
+            tr.carry_miss = CarryMiss(m, tr.carry_nb, probe_markers, t, back);
+            if (opt_.bridge_span_difficulty && std::isfinite(plain_then) && plain_then > 0 &&
+                std::isfinite(tr.carry_miss) && plain_now > plain_then)
+              tr.carry_miss *= plain_now / plain_then;
+          } else {
+            tr.carry_miss = std::numeric_limits<double>::infinity();
+          }
           tr.decided_back = back;
         }
-        const double em = std::isfinite(tr.model_miss) ? tr.model_miss : 1e3;
-        const double ep = std::isfinite(tr.plain_miss) ? tr.plain_miss : 1e3;
-        const double wm = 1.0 / (em * em + 1e-6), wp = 1.0 / (ep * ep + 1e-6);
-        value = (wm * guided + wp * plain) / (wm + wp);
-        model_err = 1.0 / std::sqrt(wm + wp);
-        (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
+        double em = std::isfinite(tr.model_miss) ? tr.model_miss : 1e3;
+        double ep = std::isfinite(tr.plain_miss) ? tr.plain_miss : 1e3;
+        if (have_carried) {
+          // A span too long for the marker's history to backtest: the local
+          // model's own estimate at this pose (its training residual scaled
+          // by the square root of its leverage, as a prediction's), and plain
+          // interpolation's miss for the neighbours over this span, instead
+          // of an even split between two unknowns.
+          if (!std::isfinite(tr.model_miss) && have_guided && choice == Predictor::kLocal)
+            em = lm.rms_mm * std::sqrt(std::max(1.0, LocalLeverage(lm, PositionsAt(t))));
+          if (!std::isfinite(tr.plain_miss) && std::isfinite(tr.plain_now) && tr.plain_now > 0) ep = tr.plain_now;
+        }
+        const double wm = have_guided ? 1.0 / (em * em + 1e-6) : 0.0, wp = 1.0 / (ep * ep + 1e-6);
+        const double wc =
+            have_carried && std::isfinite(tr.carry_miss) ? 1.0 / (tr.carry_miss * tr.carry_miss + 1e-6) : 0.0;
+        value = wm * (have_guided ? guided : plain) + wp * plain;
+        if (wc > 0) value += wc * carried;
+        value /= wm + wp + wc;
+        model_err = 1.0 / std::sqrt(wm + wp + wc);
+        if (have_guided)
+          (choice == Predictor::kLocal ? counters_.local_fills : counters_.global_fills)++;
+        else
+          ++counters_.hold_fills;
+        if (!have_guided) choice = Predictor::kHold;
       } else {
         value = plain;
         model_err = -1;
@@ -2162,6 +2305,7 @@ Status SessionOptions::Validate() const {
     return Status::InvalidArgument("session option " + field + " " + why);
   };
   if (lookahead_frames < 0) return bad("lookahead_frames", "must be >= 0");
+  if (bridge_carry_frames < 0) return bad("bridge_carry_frames", "must be >= 0");
   if (window_frames < 16) return bad("window_frames", "must be >= 16");
   if (lookahead_frames > window_frames) return bad("lookahead_frames", "must not exceed window_frames");
   if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");

@@ -248,6 +248,27 @@ struct SessionOptions {
   // the lookahead held the frame after the return, so never for a gap whose
   // return is the newest frame.
   bool bridge_span_difficulty = true;
+  // A bridge over more than this many frames also weighs, in its fusion, the
+  // marker carried with its carry_neighbours nearest markers observed at
+  // both ends (their rigid motion from the frame before the gap), its miss at
+  // the return taken out evenly over the span (session.cc, CarryBridge). Its
+  // weight comes from the same carry backtested on the marker's own history
+  // and tried on its neighbours over this very span, scaled by the span's
+  // difficulty as the model's is (CarryMiss); where the history is too short
+  // to backtest a span this long, the model's weight comes from its own
+  // estimate at the pose (training residual times sqrt of leverage) instead
+  // of an even split between two unknowns. A marker gone for most of the
+  // window has a model fitted on a few poses, and plain interpolation runs
+  // straight through a travelling body: over seconds both missed by up to a
+  // metre and a half (85_02 `long` at lookahead 10 s, one marker 696 mm on
+  // average), the carry by centimetres. Measured at lookahead 10 s on the
+  // seven recordings and variants: `long` 0.26-0.91x, `burst` 0.98-1.04x,
+  // the other protocols unchanged (docs/accuracy-rounds.md). 60 frames (0.5 s
+  // at 120 Hz): the 250 ms lookahead's bridges at 120 Hz and 175 Hz never
+  // reach it (at 30, `short` on one recording 0.84x, but a carry's weight
+  // costs a fit's instructions once per gap). 0 = never (the output before,
+  // to the byte).
+  int bridge_carry_frames = 60;
   // Global model.
   int max_rank = 20;
   double energy_kept = 0.999;     // rank = smallest r keeping this share of energy

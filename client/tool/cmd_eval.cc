@@ -247,6 +247,7 @@ int RunEval(const Args& args) {
     else if (key == "bridge_hermite_frames") options->bridge_hermite_frames = v;
     else if (key == "bridge_step_frames") options->bridge_step_frames = static_cast<int>(v);
     else if (key == "bridge_span_difficulty") options->bridge_span_difficulty = v != 0;
+    else if (key == "bridge_carry_frames") options->bridge_carry_frames = static_cast<int>(v);
     else if (key == "max_fits_per_frame") options->max_fits_per_frame = static_cast<int>(v);
     else if (key == "max_refits_per_frame") options->max_refits_per_frame = static_cast<int>(v);
     else if (key == "max_quick_fits_per_frame") options->max_quick_fits_per_frame = static_cast<int>(v);

@@ -241,6 +241,10 @@ TEST(SessionOnRecording, BridgeEstimatesHoldWhereTheSpanIsHarderThanTheMarkersHi
   SessionOptions on;
   ASSERT_NO_FATAL_FAILURE(EvalOptions(truth.rate_hz, &on));
   ASSERT_TRUE(on.bridge_span_difficulty);
+  // The two-way fusion of model and plain interpolation, whose balance the
+  // scaling keeps; the rigid carry of a long span (bridge_carry_frames) is
+  // scaled too, and shifts that balance where it takes part.
+  on.bridge_carry_frames = 0;
   SessionOptions off = on;
   off.bridge_span_difficulty = false;
   for (uint64_t seed : {1, 2, 3}) {
@@ -260,6 +264,40 @@ TEST(SessionOnRecording, BridgeEstimatesHoldWhereTheSpanIsHarderThanTheMarkersHi
     ASSERT_TRUE(a.ok() && b.ok());
     EXPECT_LT(Score(truth, cut, *a).mean_mm, 0.97 * Score(truth, cut, *b).mean_mm) << "flicker, seed " << seed;
   }
+}
+
+// With a lookahead of 10 s (mend fill --method stream, or mendd's longest
+// windows) a 2 s gap of `long` is bridged from its first frame, and where
+// gaps of one marker run together it is gone for most of the window: its
+// local model is fitted on the few poses at the ends of the gap, plain
+// interpolation runs straight through the walking body, and the fusion of
+// the two missed one marker of seed 2 by 696 mm on average. The rigid carry
+// of long spans (bridge_carry_frames) takes part in the fusion there.
+TEST(SessionOnRecording, LongBridgesOfAMarkerGoneForMostOfTheWindowMoveWithItsNearestMarkers) {
+  Motion truth;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  streaming::SessionTiming timing;
+  timing.lookahead_ms = 10000;
+  auto derived = streaming::SessionOptionsFromTiming(truth.rate_hz, timing);
+  ASSERT_TRUE(derived.ok()) << derived.status().ToString();
+  SessionOptions on = *derived;
+  ASSERT_GT(on.bridge_carry_frames, 0);
+  SessionOptions off = on;
+  off.bridge_carry_frames = 0;
+  double sum_on = 0, sum_off = 0;
+  for (uint64_t seed : {1, 2, 3}) {
+    Motion cut;
+    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kLong, seed, &cut));
+    auto a = streaming::FillByStreaming(cut, on);
+    auto b = streaming::FillByStreaming(cut, off);
+    ASSERT_TRUE(a.ok() && b.ok());
+    const FillScore with = Score(truth, cut, *a), without = Score(truth, cut, *b);
+    EXPECT_LT(with.mean_mm, 1.05 * without.mean_mm) << "seed " << seed;
+    EXPECT_LT(with.worst_mm, 500.0) << "seed " << seed;
+    sum_on += with.mean_mm;
+    sum_off += without.mean_mm;
+  }
+  EXPECT_LT(sum_on, 0.5 * sum_off);  // 17.8 against 68.6 mm on average
 }
 
 }  // namespace

@@ -348,6 +348,42 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
   EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
 }
 
+// A marker seen for its first frames only, then gone for most of the
+// recording while its rigid segment travels and turns with the body, comes
+// back where a long lookahead sees the return from the start. The window
+// holds it only at the two ends of the gap, so its local model is fitted on
+// a few poses and extrapolates, and plain interpolation runs straight through
+// a travelling body. Carried rigidly with its nearest markers (its segment
+// mates and one marker of another segment), its miss at the return taken
+// out over the span, it stays within centimetres; without the carry
+// (bridge_carry_frames 0) the fill is off by a decimetre.
+TEST(Session, LongBridgeOfAMarkerTheWindowBarelySawMovesWithItsNearestMarkers) {
+  const Motion truth = RigidBodies(720, 4, 120.0, 5);
+  Motion input = truth;
+  for (int f = 6; f < 680; ++f) input.observed(f, 1) = false;
+  SessionOptions o = Options(700);
+  o.window_frames = 700;
+  ASSERT_EQ(o.bridge_carry_frames, 60);
+  auto mean_error = [&](int carry_frames) {
+    o.bridge_carry_frames = carry_frames;
+    auto filled = FillByStreaming(input, o);
+    EXPECT_TRUE(filled.ok()) << filled.status().ToString();
+    if (!filled.ok()) return 1e9;
+    double sum = 0;
+    for (int f = 6; f < 680; ++f) {
+      EXPECT_EQ(filled->states[f][1], MarkerState::kFilled) << "frame " << f;
+      sum += (filled->motion.position_mm.block<1, 3>(f, 3) - truth.position_mm.block<1, 3>(f, 3)).norm();
+    }
+    return sum / 674;
+  };
+  const double with_carry = mean_error(60);
+  const double without = mean_error(0);
+  EXPECT_LT(with_carry, 25.0);  // 14.8: its fourth nearest marker is on another segment
+  EXPECT_GT(without, 4.0 * with_carry);  // 112
+  o.bridge_carry_frames = -1;
+  EXPECT_NE(o.Validate().message().find("bridge_carry_frames"), std::string::npos);
+}
+
 // The local model is fused with the models on fewer of its neighbours
 // (nested_models), by each model's residual times its leverage at the frame
 // it fills. Here marker 0 sits on a rigid segment (markers 1-3) but slides by
