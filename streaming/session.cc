@@ -482,6 +482,7 @@ class Job final : public WindowSolveJob {
 // bounded by SessionOptions::neighbours <= 12, so these stay off the heap and
 // their products are expanded inline rather than sent through GEMM.
 constexpr int kMaxLocalParams = 12;
+constexpr int kMaxCarryNeighbours = 16;  // SessionOptions::carry_neighbours' bound
 using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxLocalParams>;
 using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
@@ -1771,22 +1772,21 @@ class SessionImpl final : public Session {
   // markers `nb` (those of them known in both frames, `skip` left out):
   // translation only with fewer than 3, held with none.
   Vector3d CarryWith(const Vector3d& p, const std::vector<int>& nb, int skip, int64_t from, int64_t to) const {
-    Eigen::Matrix3Xd& a = carry_from_;
-    Eigen::Matrix3Xd& b = carry_to_;
-    a.resize(3, static_cast<Eigen::Index>(nb.size()));
-    b.resize(3, static_cast<Eigen::Index>(nb.size()));
+    Vector3d x[kMaxCarryNeighbours], y[kMaxCarryNeighbours];
     Eigen::Index n = 0;
     for (int k : nb) {
-      Vector3d x, y;
-      if (k == skip || !KnownAt(k, from, &x) || !KnownAt(k, to, &y)) continue;
-      a.col(n) = x;
-      b.col(n) = y;
+      if (n == kMaxCarryNeighbours) break;
+      if (k == skip || !KnownAt(k, from, &x[n]) || !KnownAt(k, to, &y[n])) continue;
       ++n;
     }
     if (n == 0) return p;
-    if (n < a.cols()) {
-      a.conservativeResize(3, n);
-      b.conservativeResize(3, n);
+    Eigen::Matrix3Xd& a = carry_from_;
+    Eigen::Matrix3Xd& b = carry_to_;
+    a.resize(3, n);  // allocates only when the count changes
+    b.resize(3, n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      a.col(i) = x[i];
+      b.col(i) = y[i];
     }
     return FitRigid(a, b).Apply(p);
   }
@@ -2311,7 +2311,8 @@ Status SessionOptions::Validate() const {
   if (!(offset_decay_frames >= 0)) return bad("offset_decay_frames", "must be >= 0 (0 = never fades)");
   if (!(bridge_hermite_frames >= 0)) return bad("bridge_hermite_frames", "must be >= 0");
   if (neighbours < 3 || neighbours > 12) return bad("neighbours", "must be in [3, 12]");
-  if (carry_neighbours < 1) return bad("carry_neighbours", "must be >= 1");
+  if (carry_neighbours < 1 || carry_neighbours > kMaxCarryNeighbours)
+    return bad("carry_neighbours", "must be in [1, " + std::to_string(kMaxCarryNeighbours) + "]");
   if (nested_models < 1) return bad("nested_models", "must be >= 1");
   if (bridge_step_frames < 2 || bridge_step_frames > 5) return bad("bridge_step_frames", "must be in [2, 5]");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))

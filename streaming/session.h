@@ -118,6 +118,7 @@ struct SessionOptions {
   // next segment drags it along that segment's motion across the joint
   // (3 to 6 markers measured on the 3 shared recordings, and on the two
   // complete ones also played backwards and at 60 Hz: docs/accuracy-rounds.md).
+  // At most 16.
   int carry_neighbours = 4;
   // A marker's candidate neighbours are ranked by the standard deviation of
   // their distance to it plus proximity_weight times their mean distance (mm

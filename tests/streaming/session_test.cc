@@ -346,6 +346,10 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
   EXPECT_GT(error_with(unseen, 6, 10, 40), 5.0);
   o.carry_neighbours = 0;
   EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
+  o.carry_neighbours = 17;  // the carry's points are held on the stack
+  EXPECT_NE(o.Validate().message().find("carry_neighbours"), std::string::npos);
+  o.carry_neighbours = 16;
+  EXPECT_TRUE(o.Validate().ok());
 }
 
 // A marker seen for its first frames only, then gone for most of the
