@@ -81,6 +81,19 @@ FillScore Score(const Motion& truth, const Motion& cut, const streaming::StreamF
   return s;
 }
 
+// `protocol` (seed) cut into `truth`, filled with options `a` and `b`, and
+// both fills scored.
+void ScoreBoth(const Motion& truth, streaming::OcclusionProtocol protocol, uint64_t seed, const SessionOptions& a,
+               const SessionOptions& b, FillScore* with_a, FillScore* with_b) {
+  Motion cut;
+  ASSERT_NO_FATAL_FAILURE(CutInto(truth, protocol, seed, &cut));
+  auto fa = streaming::FillByStreaming(cut, a);
+  auto fb = streaming::FillByStreaming(cut, b);
+  ASSERT_TRUE(fa.ok() && fb.ok());
+  *with_a = Score(truth, cut, *fa);
+  *with_b = Score(truth, cut, *fb);
+}
+
 // A frame where no gap starts refits at most max_refits_per_frame local
 // models (fits ahead for later gaps aside). In particular the markers of a
 // burst, whose neighbours a solve adopted mid-gap ranks differently, keep
@@ -248,21 +261,14 @@ TEST(SessionOnRecording, BridgeEstimatesHoldWhereTheSpanIsHarderThanTheMarkersHi
   SessionOptions off = on;
   off.bridge_span_difficulty = false;
   for (uint64_t seed : {1, 2, 3}) {
-    Motion cut;
-    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kShort, seed, &cut));
-    auto a = streaming::FillByStreaming(cut, on);
-    auto b = streaming::FillByStreaming(cut, off);
-    ASSERT_TRUE(a.ok() && b.ok());
-    const FillScore with = Score(truth, cut, *a), without = Score(truth, cut, *b);
+    FillScore with, without;
+    ASSERT_NO_FATAL_FAILURE(ScoreBoth(truth, streaming::OcclusionProtocol::kShort, seed, on, off, &with, &without));
     EXPECT_NEAR(with.mean_mm, without.mean_mm, 0.01 * without.mean_mm) << "short, seed " << seed;
     EXPECT_GE(with.covered, 0.8) << "short, seed " << seed;
     EXPECT_LT(without.covered, 0.75) << "short, seed " << seed;  // what it was
 
-    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kFlicker, seed, &cut));
-    a = streaming::FillByStreaming(cut, on);
-    b = streaming::FillByStreaming(cut, off);
-    ASSERT_TRUE(a.ok() && b.ok());
-    EXPECT_LT(Score(truth, cut, *a).mean_mm, 0.97 * Score(truth, cut, *b).mean_mm) << "flicker, seed " << seed;
+    ASSERT_NO_FATAL_FAILURE(ScoreBoth(truth, streaming::OcclusionProtocol::kFlicker, seed, on, off, &with, &without));
+    EXPECT_LT(with.mean_mm, 0.97 * without.mean_mm) << "flicker, seed " << seed;
   }
 }
 
@@ -286,12 +292,8 @@ TEST(SessionOnRecording, LongBridgesOfAMarkerGoneForMostOfTheWindowMoveWithItsNe
   off.bridge_carry_frames = 0;
   double sum_on = 0, sum_off = 0;
   for (uint64_t seed : {1, 2, 3}) {
-    Motion cut;
-    ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kLong, seed, &cut));
-    auto a = streaming::FillByStreaming(cut, on);
-    auto b = streaming::FillByStreaming(cut, off);
-    ASSERT_TRUE(a.ok() && b.ok());
-    const FillScore with = Score(truth, cut, *a), without = Score(truth, cut, *b);
+    FillScore with, without;
+    ASSERT_NO_FATAL_FAILURE(ScoreBoth(truth, streaming::OcclusionProtocol::kLong, seed, on, off, &with, &without));
     EXPECT_LT(with.mean_mm, 1.05 * without.mean_mm) << "seed " << seed;
     EXPECT_LT(with.worst_mm, 500.0) << "seed " << seed;
     sum_on += with.mean_mm;
