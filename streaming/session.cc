@@ -1773,22 +1773,13 @@ class SessionImpl final : public Session {
   // translation only with fewer than 3, held with none.
   Vector3d CarryWith(const Vector3d& p, const std::vector<int>& nb, int skip, int64_t from, int64_t to) const {
     Vector3d x[kMaxCarryNeighbours], y[kMaxCarryNeighbours];
-    Eigen::Index n = 0;
+    int n = 0;
     for (int k : nb) {
       if (n == kMaxCarryNeighbours) break;
       if (k == skip || !KnownAt(k, from, &x[n]) || !KnownAt(k, to, &y[n])) continue;
       ++n;
     }
-    if (n == 0) return p;
-    Eigen::Matrix3Xd& a = carry_from_;
-    Eigen::Matrix3Xd& b = carry_to_;
-    a.resize(3, n);  // allocates only when the count changes
-    b.resize(3, n);
-    for (Eigen::Index i = 0; i < n; ++i) {
-      a.col(i) = x[i];
-      b.col(i) = y[i];
-    }
-    return FitRigid(a, b).Apply(p);
+    return MoveRigidly(p, x, y, n);
   }
 
   // The marker carried with its nearest markers, bridged to its return: its
@@ -2192,18 +2183,30 @@ class SessionImpl final : public Session {
     const Slot& at_to = At(to);
     std::vector<int>& nb = carry_scratch_;
     NearestKnown(m, from, [&](int k) { return UsableIn(at_to, k); }, opt_.carry_neighbours, &nb);
-    const Vector3d last = Point(pf, m);
-    if (nb.empty()) return last;
+    Vector3d x[kMaxCarryNeighbours], y[kMaxCarryNeighbours];
+    const int n = static_cast<int>(nb.size());
+    for (int i = 0; i < n; ++i) {
+      x[i] = Point(pf, nb[i]);
+      y[i] = Point(pt, nb[i]);
+    }
+    return MoveRigidly(Point(pf, m), x, y, n);
+  }
+
+  // Point p moved with the rigid motion that takes x[0..n) onto y[0..n)
+  // (FitRigid: translation only with fewer than 3 points; held with none).
+  Vector3d MoveRigidly(const Vector3d& p, const Vector3d* x, const Vector3d* y, int n) const {
+    if (n == 0) return p;
     Eigen::Matrix3Xd& a = carry_from_;
     Eigen::Matrix3Xd& b = carry_to_;
-    a.resize(3, static_cast<Eigen::Index>(nb.size()));  // allocates only when the count changes
-    b.resize(3, static_cast<Eigen::Index>(nb.size()));
-    for (size_t i = 0; i < nb.size(); ++i) {
-      a.col(static_cast<Eigen::Index>(i)) = Point(pf, nb[i]);
-      b.col(static_cast<Eigen::Index>(i)) = Point(pt, nb[i]);
+    a.resize(3, n);  // allocates only when the count changes
+    b.resize(3, n);
+    for (int i = 0; i < n; ++i) {
+      a.col(i) = x[i];
+      b.col(i) = y[i];
     }
-    return FitRigid(a, b).Apply(last);
+    return FitRigid(a, b).Apply(p);
   }
+
 
   Vector3d HoldPredict(int m, int64_t t) const { return CarryRigidly(m, t - 1, t); }
 

@@ -135,6 +135,14 @@ std::shared_ptr<SolveTicket> PushUntilASolveIsTaken(Fixture& fx, uint64_t* next)
   return ticket;
 }
 
+// Starts stream 1 with its solves deferred and pushes frames until it hands
+// out a window solve (PushUntilASolveIsTaken).
+std::shared_ptr<SolveTicket> StartAndTakeASolve(Fixture& fx, uint64_t* next) {
+  fx.sink.defer_solves = true;
+  fx.processor.OnDescription(Description(1), 0);
+  return PushUntilASolveIsTaken(fx, next);
+}
+
 TEST(StreamProcessor, PublishesEveryFrameOnceInOrderWithObservedValuesUnchanged) {
   for (double lookahead_ms : {0.0, 50.0}) {
     Fixture fx(Options(lookahead_ms));
@@ -442,10 +450,8 @@ TEST(StreamProcessor, ASolveDoneBeforeItsSessionIsDroppedKeepsNothing) {
   opts.queue_frames = 100;
   opts.memory_budget = std::make_shared<MemoryBudget>(uint64_t{1} << 30);
   Fixture fx(opts);
-  fx.sink.defer_solves = true;
-  fx.processor.OnDescription(Description(1), 0);
   uint64_t q = 0;
-  auto ticket = PushUntilASolveIsTaken(fx, &q);
+  auto ticket = StartAndTakeASolve(fx, &q);
   ASSERT_TRUE(ticket);
   ticket->job->Run();
   ticket->MarkDone();
@@ -477,10 +483,8 @@ TEST(StreamProcessor, AStreamThatFitsOnceAnEndedStreamsSolveFinishesWaitsForIt) 
     ASSERT_GT(solve, 0u);
     opts.memory_budget = std::make_shared<MemoryBudget>(share + solve / 2);
     Fixture a(opts), b(opts);
-    a.sink.defer_solves = true;
-    a.processor.OnDescription(Description(1), 0);
     uint64_t q = 0;
-    auto ticket = PushUntilASolveIsTaken(a, &q);
+    auto ticket = StartAndTakeASolve(a, &q);
     ASSERT_TRUE(ticket);
     a.processor.OnEnd(1, q - 1, 0);
     const uint64_t kept = opts.memory_budget->reserved();
@@ -536,10 +540,8 @@ TEST(StreamProcessor, AResetThatNeedsItsRunningSolvesMemoryWaitsForIt) {
   const uint64_t share = MemoryShareOf(kMarkers, *session_options, opts).total;
   opts.memory_budget = std::make_shared<MemoryBudget>(share);
   Fixture fx(opts);
-  fx.sink.defer_solves = true;
-  fx.processor.OnDescription(Description(1), 0);
   uint64_t q = 0;
-  auto ticket = PushUntilASolveIsTaken(fx, &q);
+  auto ticket = StartAndTakeASolve(fx, &q);
   ASSERT_TRUE(ticket);
   std::thread solver([ticket] {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
