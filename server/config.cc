@@ -136,6 +136,10 @@ const std::vector<Setting>& Settings() {
                  "1: the ingest thread runs a frame itself when its stream's worker has nothing to "
                  "do (one thread wake-up less); 0: every frame goes through a worker",
                  &DaemonConfig::inline_frames),
+      IntSetting("prepare-fits",
+                 "1: between frames, with nothing of the stream queued, make the next frame's local "
+                 "fits (its output unchanged, published sooner); 0: each fit in the frame that needs it",
+                 &DaemonConfig::prepare_fits),
       IntSetting("solve-threads", "low-priority threads running window solves",
                  &DaemonConfig::solve_threads),
       IntSetting("frame-threads-nice", "nice value of the per-frame threads (negative needs root)",
@@ -217,6 +221,8 @@ Status DaemonConfig::Validate() const {
   if (stream_queue_frames < 16)
     return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
                                    std::to_string(stream_queue_frames) + ")");
+  if (prepare_fits != 0 && prepare_fits != 1)
+    return Status::InvalidArgument("prepare-fits: must be 0 or 1 (got " + std::to_string(prepare_fits) + ")");
   if (inline_frames != 0 && inline_frames != 1)
     return Status::InvalidArgument("inline-frames: must be 0 or 1 (got " + std::to_string(inline_frames) + ")");
   if (memory_wait_ms < 0 || memory_wait_ms > 60000)

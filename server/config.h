@@ -84,6 +84,11 @@ struct DaemonConfig {
   // less per frame: tens of microseconds at the capture rate on a VM; see
   // daemon.h, "Who runs a frame"). 0: every message goes through a worker.
   int inline_frames = 1;
+  // 1: after a frame is published, with nothing more of its stream queued,
+  // the next frame's local fits are made at once (streaming::Session::Prepare;
+  // the output is the same to the bit), so the frame that triggers that
+  // emission publishes sooner. 0: every fit runs in the frame that needs it.
+  int prepare_fits = 1;
   int worker_threads = 2;  // run the per-stream sessions (one serial queue per stream)
   int solve_threads = 1;   // run background window solves at low priority (nice 10)
   // Nice value of the per-frame threads (ingest, workers, publisher); 0 =

@@ -99,6 +99,8 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     });
   }
 
+  bool MoreQueued() const override { return queued.load(std::memory_order_relaxed) > 0; }
+
   void SetQueueShareBytes(uint64_t bytes) override {
     queue_share_bytes.store(bytes, std::memory_order_relaxed);
   }
@@ -231,6 +233,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.idle_timeout_ns = config_.idle_timeout_ms * 1'000'000;
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
   processor_options_.wait_for_late_solves = config_.late_solves == "wait";
+  processor_options_.prepare_fits = config_.prepare_fits != 0;
   processor_options_.memory_budget = std::make_shared<MemoryBudget>(config_.MemoryBudgetBytes());
   processor_options_.queue_frames = config_.stream_queue_frames;
   processor_options_.memory_wait_ns = config_.memory_wait_ms * 1'000'000;

@@ -300,9 +300,21 @@ void StreamProcessor::OnFrame(IngestedFrame frame, int64_t now_ns) {
                now_ns, &deltas);
       }
       Feed(&released_, now_ns, &deltas);
+      PrepareNext(now_ns, &deltas);
     }
   }
   Apply(&deltas);
+}
+
+void StreamProcessor::PrepareNext(int64_t now_ns, Deltas* deltas) {
+  if (!options_.prepare_fits || !session_ || state_ != StreamState::kActive || sink_->MoreQueued()) return;
+  try {
+    session_->Prepare();
+  } catch (const std::exception& e) {
+    SessionFailed(std::string("Prepare threw: ") + e.what(), now_ns, deltas);
+  } catch (...) {
+    SessionFailed("Prepare threw", now_ns, deltas);
+  }
 }
 
 void StreamProcessor::OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_ns) {

@@ -147,6 +147,9 @@ class StreamSink {
   // stream's memory budget share; 0 while it has no session): the queue may
   // hold that much, plus kQueueFloorBytes (memory_budget.h).
   virtual void SetQueueShareBytes(uint64_t /*bytes*/) {}
+  // A message of the stream waits in its queue (then the processor does not
+  // prepare the next frame's work ahead: that frame is about to run anyway).
+  virtual bool MoreQueued() const { return false; }
 };
 
 using SessionFactory = std::function<Result<std::unique_ptr<streaming::Session>>(
@@ -176,6 +179,10 @@ struct StreamProcessorOptions {
   // bytes at the stream's marker count (QueueMemoryBytes) are reserved with
   // the session and given to the sink (SetQueueShareBytes). 0 = none.
   int queue_frames = 0;
+  // After a frame's output is handed to the sink, with nothing more queued
+  // (StreamSink::MoreQueued): streaming::Session::Prepare, the next frame's
+  // local fits made now (DaemonConfig::prepare_fits).
+  bool prepare_fits = false;
 };
 
 // A stream's share of the memory budget: its session's most
@@ -241,6 +248,9 @@ class StreamProcessor {
   // Pushes released frames into the session and publishes what comes out.
   void Feed(std::vector<IngestedFrame>* released, int64_t now_ns, Deltas* deltas);
   void FeedOne(IngestedFrame frame, int64_t now_ns, Deltas* deltas);
+  // After the frames an OnFrame released: Session::Prepare when
+  // options_.prepare_fits and nothing more of the stream is queued.
+  void PrepareNext(int64_t now_ns, Deltas* deltas);
   void FlushSession(int64_t now_ns, Deltas* deltas);
   void Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns, int64_t now_ns,
             Deltas* deltas);

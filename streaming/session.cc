@@ -697,6 +697,22 @@ struct Track {
   mutable PublishedRun published_run[2];
 };
 
+// The refit budget of one frame (GrantRefits, RefitWaits): which markers hold
+// a grant, and how many grants are not yet taken.
+struct RefitGrants {
+  std::vector<uint8_t> granted;
+  int reserved = 0;
+};
+
+// What a missing marker's frame does about its local model (PlanFit).
+enum class FitStep {
+  kKeepIfUsable,  // no fit: the current model serves if its neighbours are usable
+  kKeep,          // no fit: the current model serves
+  kWait,          // no fit: its refit waits for the refit budget, the current model serves
+  kFit,           // a fit (a quick one when the full budget is spent)
+  kOverBudget,    // no fit for want of budget: the current model if usable, else carried
+};
+
 struct Slot {
   Frame in;                 // sanitised input (positions and residuals moved out at emission)
   VectorXd out;             // repaired positions (after emission)
@@ -744,8 +760,9 @@ class SessionImpl final : public Session {
     tracks_.assign(markers_, Track());
     gap_starts_.clear();
     refit_waiting_.clear();
-    refit_granted_.assign(markers_, 0);
-    refit_reserved_ = 0;
+    grants_.granted.assign(markers_, 0);
+    grants_.reserved = 0;
+    prepared_.clear();
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
     scan_words_ = (markers_ + 63) / 64;
@@ -805,6 +822,43 @@ class SessionImpl final : public Session {
     while (emitted_ + opt_.lookahead_frames < pushed_) Emit(ready);
     Trim();
     return Status::Ok();
+  }
+
+  // The fits the next frame's emission will make (PlanFit, in the order and
+  // budget Emit spends them), made now on the frames pushed so far. Emit
+  // takes each one whose training frames the frames pushed meanwhile did not
+  // add to (FitLocal), so the output is the same to the bit whether this ran
+  // or not; what it saves is the time of the frame that triggers that
+  // emission. At lookahead 0 that frame is not here yet: nothing to do.
+  void Prepare() override {
+    prepared_.clear();
+    const int64_t t = emitted_;
+    if (t >= pushed_ || opt_.method != SessionMethod::kLocal || !model_) return;
+    if (!(InRing(t - 1) && At(t - 1).emitted)) return;
+    const Frame& in = At(t).in;
+    prepare_waiting_ = refit_waiting_;
+    prepare_grants_ = grants_;
+    GrantRefits(&prepare_waiting_, &prepare_grants_);
+    int fits = 0;
+    for (int m = 0; m < markers_; ++m) {
+      ReleaseRefitGrantAfter(m - 1, &prepare_grants_);
+      const Track& tr = tracks_[m];
+      if (in.observed[m] || !tr.ever_seen) continue;
+      const bool gap_start = !tr.in_gap;
+      const int64_t back = ReturnAfter(m, t);
+      std::vector<int> nb = GapNeighbours(m, t, back, &prepare_usable_);
+      // An adopted model fitted ahead is current: no fit.
+      if (AheadUsable(tr, t, gap_start, prepare_usable_)) continue;
+      const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
+      if (plan.step != FitStep::kFit) continue;
+      ++fits;
+      const int span = FitSpan(tr.last_seen + 1, back, t);
+      const bool valid = PrepareFit(m, nb, t, plan.full_budget ? span : opt_.quick_fit_frames);
+      if (plan.full_budget && span > 0 && !valid) {
+        ++fits;
+        PrepareFit(m, nb, t, 0);
+      }
+    }
   }
 
   void Flush(std::vector<RepairedFrame>* ready) override {
@@ -1135,15 +1189,15 @@ class SessionImpl final : public Session {
   // (RefitWaits). In index order alone, the markers first in the stream's
   // order took the budget whenever more refits were due than it holds (a
   // burst at a short refit interval) and the last ones waited for as long.
-  void GrantRefits() {
-    std::vector<int>& w = refit_waiting_;
+  void GrantRefits(std::vector<int>* waiting, RefitGrants* g) const {
+    std::vector<int>& w = *waiting;
     std::sort(w.begin(), w.end(), [&](int a, int b) {
       const int64_t fa = tracks_[a].fitted_at, fb = tracks_[b].fitted_at;
       return fa != fb ? fa < fb : a < b;
     });
     const size_t n = std::min(w.size(), static_cast<size_t>(std::max(0, opt_.max_refits_per_frame)));
-    for (size_t i = 0; i < n; ++i) refit_granted_[w[i]] = 1;
-    refit_reserved_ = static_cast<int>(n);
+    for (size_t i = 0; i < n; ++i) g->granted[w[i]] = 1;
+    g->reserved = static_cast<int>(n);
     w.clear();
   }
 
@@ -1151,21 +1205,21 @@ class SessionImpl final : public Session {
   // waits for the refit budget on this frame, `fits` fits spent so far. A
   // granted marker takes its grant; the others leave the grants not yet
   // taken to theirs.
-  bool RefitWaits(int m, int fits) {
-    const bool granted = refit_granted_[m] != 0;
+  bool RefitWaits(int m, int fits, RefitGrants* g) const {
+    const bool granted = g->granted[m] != 0;
     if (granted) {
-      refit_granted_[m] = 0;
-      --refit_reserved_;
+      g->granted[m] = 0;
+      --g->reserved;
     }
-    return fits + (granted ? 0 : refit_reserved_) >= opt_.max_refits_per_frame;
+    return fits + (granted ? 0 : g->reserved) >= opt_.max_refits_per_frame;
   }
 
   // Marker m has been filled (or seen) on this frame: a grant it did not take
   // goes back to the budget.
-  void ReleaseRefitGrantAfter(int m) {
-    if (m < 0 || !refit_granted_[m]) return;
-    refit_granted_[m] = 0;
-    --refit_reserved_;
+  static void ReleaseRefitGrantAfter(int m, RefitGrants* g) {
+    if (m < 0 || !g->granted[m]) return;
+    g->granted[m] = 0;
+    --g->reserved;
   }
 
   // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
@@ -1224,12 +1278,82 @@ class SessionImpl final : public Session {
     return out;
   }
 
+  // The frames a fit reads (FitLocalOn): from `first`, every frame within
+  // `near` of t and every stride-th one farther out, up to `end`; `next` is
+  // the first frame at or after `end` it would read were `end` later.
+  struct FitReads {
+    int64_t first = 0, end = 0, near = 0, stride = 1, next = 0;
+    // The frame read after s.
+    int64_t After(int64_t s, int64_t t) const {
+      return s + (s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1));
+    }
+  };
+  FitReads ReadsOf(int64_t t, int span) const {
+    FitReads r;
+    r.first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
+    r.end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
+    // A long window (the daemon's default is 10 s) is read in full only
+    // within training_frames / 2 frames of t, and at every stride-th
+    // frame farther out, at most about training_frames frames there, so a
+    // fit costs the same whatever the window: frames 1 / rate apart are
+    // nearly the same pose. A sampled frame keeps its own weight, so the far
+    // part of the window weighs less than read in full (measured: better on
+    // edge and short, worse on one recording's long; see docs/accuracy-rounds.md).
+    // Windows up to 2 training_frames are read in full, as before.
+    const int64_t max_training = opt_.training_frames;
+    r.near = max_training / 2;
+    const int64_t far_frames = std::max<int64_t>(0, (r.end - r.first) - (2 * r.near + 1));
+    r.stride = r.end - r.first > 2 * max_training ? (far_frames + max_training - 1) / max_training : 1;
+    return r;
+  }
+
+  // One of Prepare's fits; whether the model is valid.
+  bool PrepareFit(int m, const std::vector<int>& nb, int64_t t, int span) {
+    PreparedFit p;
+    p.marker = m;
+    p.t = t;
+    p.span = span;
+    p.neighbours = nb;
+    p.model = FitLocalOn(m, nb, t, span, &p.reads);
+    ++counters_.prepared_fits;
+    const bool valid = p.model.valid;
+    prepared_.push_back(std::move(p));
+    return valid;
+  }
+
+  // FitLocalOn, or the model Prepare fitted for the same marker, neighbours,
+  // frame and span when the frames pushed since add none of its training
+  // frames (then it is the same model to the bit).
+  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
+    const FitReads reads = ReadsOf(t, span);
+    for (size_t i = 0; i < prepared_.size(); ++i) {
+      PreparedFit& p = prepared_[i];
+      if (p.marker != m || p.t != t || p.span != span || p.neighbours != neighbours) continue;
+      bool same = p.reads.first == reads.first && p.reads.stride == reads.stride && p.reads.end <= reads.end;
+      if (same) {
+        MaskOf(neighbours, m, &fit_mask_);
+        for (int64_t s = p.reads.next; s < reads.end && same; s = reads.After(s, t))
+          same = !AllObserved(ScanColumn(s), fit_mask_);
+      }
+      LocalModel lm = std::move(p.model);
+      prepared_.erase(prepared_.begin() + static_cast<std::ptrdiff_t>(i));
+      if (!same) break;
+      ++counters_.prepared_fits_taken;
+      return lm;
+    }
+    FitReads unused;
+    return FitLocalOn(m, neighbours, t, span, &unused);
+  }
+
   // Fits the local model of m on the window, weighting frames near t.
   // span > 0: on the frames within `span` of t only (a quick fit, or a short
-  // gap's; the caller marks which, LocalModel::quick).
-  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
+  // gap's; the caller marks which, LocalModel::quick). *reads: the frames it
+  // read (for FitLocal's check of a prepared fit).
+  LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, int span, FitReads* reads) {
     LocalModel lm;
     lm.neighbours = neighbours;
+    *reads = ReadsOf(t, span);
+    reads->next = reads->first;
     if (neighbours.size() < 3) return lm;
     // The neighbours' shape at t (their pairwise distances), to weigh
     // training frames by pose similarity as well as by time: a marker across
@@ -1254,34 +1378,21 @@ class SessionImpl final : public Session {
         inv_2l.push_back(l2 > 1e-18 ? 0.5 / std::sqrt(l2) : 0.0);
       }
     MaskOf(neighbours, m, &fit_mask_);
-    const int64_t first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
-    const int64_t end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
-    // A long window (the daemon's default is 10 s) is read in full only
-    // within training_frames / 2 frames of t, and at every stride-th
-    // frame farther out, at most about training_frames frames there, so a
-    // fit costs the same whatever the window: frames 1 / rate apart are
-    // nearly the same pose. A sampled frame keeps its own weight, so the far
-    // part of the window weighs less than read in full (measured: better on
-    // edge and short, worse on one recording's long; see docs/accuracy-rounds.md).
-    // Windows up to 2 training_frames are read in full, as before.
     const int64_t max_training = opt_.training_frames;
-    const int64_t near = max_training / 2;
-    const int64_t far_frames = std::max<int64_t>(0, (end - first) - (2 * near + 1));
-    const int64_t stride =
-        end - first > 2 * max_training ? (far_frames + max_training - 1) / max_training : 1;
     // The frames read that saw the marker and its neighbours, and their
     // columns in the scan copy.
     std::vector<int64_t>& frames = fit_frames_;
     std::vector<int>& frame_cols = fit_frame_cols_;
     frames.clear();
     frame_cols.clear();
-    for (int64_t s = first, step = 1; s < end; s += step) {
-      step = s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1);
+    int64_t s = reads->first;
+    for (; s < reads->end; s = reads->After(s, t)) {
       const int c = ScanColumn(s);
       if (!AllObserved(c, fit_mask_)) continue;
       frames.push_back(s);
       frame_cols.push_back(c);
     }
+    reads->next = s;
     const Eigen::Index nc = static_cast<Eigen::Index>(frames.size());
     if (nc < kMinTrainingFrames) return lm;
     // Their coordinates, gathered once into columns (coordinate x of the
@@ -1453,10 +1564,10 @@ class SessionImpl final : public Session {
     slot.error_mm = Eigen::VectorXf::Zero(markers_);
     int fits = 0;
     const bool have_prev = InRing(t - 1) && At(t - 1).emitted;
-    GrantRefits();
+    GrantRefits(&refit_waiting_, &grants_);
     for (int m = 0; m < markers_; ++m) {
       Track& tr = tracks_[m];
-      ReleaseRefitGrantAfter(m - 1);
+      ReleaseRefitGrantAfter(m - 1, &grants_);
       if (in.observed[m]) {
         tr.ever_seen = true;
         tr.in_gap = false;
@@ -1488,7 +1599,7 @@ class SessionImpl final : public Session {
       }
       FillMarker(m, t, &fits, &slot);
     }
-    ReleaseRefitGrantAfter(markers_ - 1);
+    ReleaseRefitGrantAfter(markers_ - 1, &grants_);
     FitAhead(t, fits);
     slot.emitted = true;
     ++emitted_;
@@ -1853,6 +1964,79 @@ class SessionImpl final : public Session {
     return std::isfinite(then) ? std::max(then, now) : now;
   }
 
+  // A model fitted ahead for this very gap is taken while its neighbours are
+  // usable (a solve adopted since may rank them differently; the model is as
+  // good as one fitted now on the frames it had).
+  static bool AheadUsable(const Track& tr, int64_t t, bool gap_start, const std::vector<uint8_t>& usable) {
+    bool ahead_usable = gap_start && tr.ahead_at == t && tr.ahead.valid;
+    for (int k : tr.ahead.neighbours) ahead_usable = ahead_usable && usable[k];
+    return ahead_usable;
+  }
+
+  struct FitPlan {
+    FitStep step = FitStep::kKeepIfUsable;
+    bool current_usable = false;  // the track's model has its neighbours usable
+    bool full_budget = false;     // kFit: a full fit (else a quick one)
+  };
+
+  // What marker m, missing at t (its gap returning at `back`, -1: not seen),
+  // does about its local model there, `fits` fits spent on the frame so far:
+  // the one place FillMarker and Prepare decide it. *nb: the neighbours to
+  // fit (GapNeighbours), replaced by the model's own when too few are left
+  // and those are usable. Takes a refit grant from *g when it uses one.
+  FitPlan PlanFit(const Track& tr, int m, int64_t t, int64_t back, bool gap_start,
+                  const std::vector<uint8_t>& usable, int fits, RefitGrants* g, std::vector<int>* nb) const {
+    FitPlan plan;
+    bool current_usable = tr.local.valid;
+    for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
+    if (nb->size() < 3 && current_usable) *nb = tr.local.neighbours;
+    plan.current_usable = current_usable;
+    // A gap too short to be worth a fit: the current model serves if its
+    // neighbours are usable, else the marker is carried with its nearest
+    // markers and interpolated to the return.
+    if (FitsNoModel(tr.last_seen + 1, back) || nb->size() < 3) return plan;
+    const bool same = Current(tr, *nb, t);
+    // A model of the same neighbours fitted less than the refit interval
+    // ago is reused, also when a new gap starts (a flickering marker).
+    // A fit that failed (too few training frames) is not retried with
+    // the same neighbours in the same gap before the refit interval:
+    // inside a gap the training frames only grow when the lookahead
+    // brings frames where the marker is back.
+    const bool failed_recently = !gap_start && tr.failed_at >= 0 && tr.failed_neighbours == *nb &&
+                                 (opt_.refit_interval_frames <= 0 || t - tr.failed_at < opt_.refit_interval_frames);
+    // A model that is only due for its periodic refit keeps serving when
+    // this frame has already spent its refit budget (the refits of markers
+    // that vanished together are spread over the following frames). So
+    // does one whose neighbours are all still usable but no longer the
+    // first choice (a solve adopted mid-gap ranks them differently, or a
+    // better-ranked marker is back): every marker of a burst would
+    // otherwise refit on the frame a solve is adopted.
+    // (Neighbours equal to nb are usable, so current_usable covers both.)
+    // Nor is a model refitted mid-gap while it applies and the lookahead
+    // sees the marker back within the refit interval: the bridge to the
+    // return does most of the work there, and flickering neighbours would
+    // otherwise refit it every few frames.
+    const bool near_return = back >= 0 && back - t <= opt_.refit_interval_frames;
+    const bool can_wait = current_usable && !gap_start && !same;
+    // A quick model is refitted in full as soon as the frame has refit
+    // budget left (max_refits_per_frame <= max_fits_per_frame).
+    const bool refit_quick = tr.local.quick && fits < opt_.max_refits_per_frame;
+    plan.full_budget = fits < opt_.max_fits_per_frame;
+    const bool quick_budget = fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
+    if (same && !refit_quick) {
+      plan.step = FitStep::kKeep;
+    } else if (near_return && current_usable && !gap_start && !refit_quick) {
+      plan.step = FitStep::kKeep;
+    } else if (can_wait && RefitWaits(m, fits, g)) {
+      plan.step = FitStep::kWait;
+    } else if (failed_recently) {
+      plan.step = FitStep::kKeepIfUsable;  // keep the model we have
+    } else {
+      plan.step = quick_budget ? FitStep::kFit : FitStep::kOverBudget;
+    }
+    return plan;
+  }
+
   void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
     Track& tr = tracks_[m];
     const Frame& in = slot->in;
@@ -1871,60 +2055,23 @@ class SessionImpl final : public Session {
     if (opt_.method == SessionMethod::kLocal && model_) {
       std::vector<uint8_t> usable;
       std::vector<int> nb = GapNeighbours(m, t, back, &usable);
-      // A model fitted ahead for this very gap is taken while its neighbours
-      // are usable (a solve adopted since may rank them differently; the
-      // model is as good as one fitted now on the frames it had).
-      bool ahead_usable = gap_start && tr.ahead_at == t && tr.ahead.valid;
-      for (int k : tr.ahead.neighbours) ahead_usable = ahead_usable && usable[k];
-      if (ahead_usable) {
+      if (AheadUsable(tr, t, gap_start, usable)) {
         nb = tr.ahead.neighbours;
         tr.local = std::move(tr.ahead);
         ++tr.local_version;
         tr.fitted_at = t;
       }
       if (tr.ahead_at <= t) tr.ahead_at = -1;
-      bool current_usable = tr.local.valid;
-      for (int k : tr.local.neighbours) current_usable = current_usable && usable[k];
-      if (nb.size() < 3 && current_usable) nb = tr.local.neighbours;
-      // A gap too short to be worth a fit: the current model serves if its
-      // neighbours are usable, else the marker is carried with its nearest
-      // markers and interpolated to the return.
-      if (FitsNoModel(tr.last_seen + 1, back)) {
-        if (current_usable) choice = Predictor::kLocal;
-      } else if (nb.size() >= 3) {
-        const bool same = Current(tr, nb, t);
-        // A model of the same neighbours fitted less than the refit interval
-        // ago is reused, also when a new gap starts (a flickering marker).
-        // A fit that failed (too few training frames) is not retried with
-        // the same neighbours in the same gap before the refit interval:
-        // inside a gap the training frames only grow when the lookahead
-        // brings frames where the marker is back.
-        const bool failed_recently = !gap_start && tr.failed_at >= 0 && tr.failed_neighbours == nb &&
-                                     (opt_.refit_interval_frames <= 0 || t - tr.failed_at < opt_.refit_interval_frames);
-        // A model that is only due for its periodic refit keeps serving when
-        // this frame has already spent its refit budget (the refits of markers
-        // that vanished together are spread over the following frames). So
-        // does one whose neighbours are all still usable but no longer the
-        // first choice (a solve adopted mid-gap ranks them differently, or a
-        // better-ranked marker is back): every marker of a burst would
-        // otherwise refit on the frame a solve is adopted.
-        // (Neighbours equal to nb are usable, so current_usable covers both.)
-        // Nor is a model refitted mid-gap while it applies and the lookahead
-        // sees the marker back within the refit interval: the bridge to the
-        // return does most of the work there, and flickering neighbours would
-        // otherwise refit it every few frames.
-        const bool near_return = back >= 0 && back - t <= opt_.refit_interval_frames;
-        const bool can_wait = current_usable && !gap_start && !same;
-        // A quick model is refitted in full as soon as the frame has refit
-        // budget left (max_refits_per_frame <= max_fits_per_frame).
-        const bool refit_quick = tr.local.quick && *fits < opt_.max_refits_per_frame;
-        const bool full_budget = *fits < opt_.max_fits_per_frame;
-        const bool quick_budget = *fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame;
-        if (same && !refit_quick) {
+      const FitPlan plan = PlanFit(tr, m, t, back, gap_start, usable, *fits, &grants_, &nb);
+      const bool current_usable = plan.current_usable;
+      switch (plan.step) {
+        case FitStep::kKeepIfUsable:
+          if (current_usable) choice = Predictor::kLocal;
+          break;
+        case FitStep::kKeep:
           choice = Predictor::kLocal;
-        } else if (near_return && current_usable && !gap_start && !refit_quick) {
-          choice = Predictor::kLocal;
-        } else if (can_wait && RefitWaits(m, *fits)) {
+          break;
+        case FitStep::kWait:
           choice = Predictor::kLocal;
           refit_waiting_.push_back(m);
           if (tr.refit_wait_since < 0) tr.refit_wait_since = t;
@@ -1932,9 +2079,9 @@ class SessionImpl final : public Session {
           ++counters_.refits_waited;
           counters_.longest_refit_wait =
               std::max(counters_.longest_refit_wait, static_cast<uint64_t>(t - tr.refit_wait_since + 1));
-        } else if (failed_recently) {
-          if (current_usable) choice = Predictor::kLocal;  // keep the model we have
-        } else if (quick_budget) {
+          break;
+        case FitStep::kFit: {
+          const bool full_budget = plan.full_budget;
           ++*fits;
           ++counters_.local_fits;
           if (!full_budget) ++counters_.quick_fits;
@@ -1961,7 +2108,9 @@ class SessionImpl final : public Session {
             if (current_usable) choice = Predictor::kLocal;  // keep the model we have
           }
           if (!full_budget) slot->deadline_missed = true;
-        } else {
+          break;
+        }
+        case FitStep::kOverBudget:
           // Over budget: the current model if it still applies, else the
           // marker is carried with its neighbours for this frame (one frame's
           // carry misses by far less than the global model; the model the
@@ -1969,7 +2118,7 @@ class SessionImpl final : public Session {
           slot->deadline_missed = true;
           deferred = true;
           if (current_usable) choice = Predictor::kLocal;
-        }
+          break;
       }
     }
     if (candidate.valid) {
@@ -2271,8 +2420,21 @@ class SessionImpl final : public Session {
   // for it this frame, and the grants of this frame (one flag per marker,
   // and how many are not yet taken).
   std::vector<int> refit_waiting_;
-  std::vector<uint8_t> refit_granted_;
-  int refit_reserved_ = 0;
+  RefitGrants grants_;
+  // The fits Prepare made for the next frame to emit (FitLocal takes them),
+  // and its scratch.
+  struct PreparedFit {
+    int marker = -1;
+    int64_t t = -1;
+    int span = 0;
+    std::vector<int> neighbours;
+    FitReads reads;
+    LocalModel model;
+  };
+  std::vector<PreparedFit> prepared_;
+  std::vector<int> prepare_waiting_;
+  RefitGrants prepare_grants_;
+  std::vector<uint8_t> prepare_usable_;
   SessionCounters counters_;
   // The sanitised input of the recent frames again, marker-major (3 capacity x
   // M), for the window scans of the local fits: a fit reads its K + 1
@@ -2415,6 +2577,10 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // gap starts in the lookahead, and the global coefficients' factorisations.
   bytes += ring * (24 * (k + 1) + 80) + std::max(1, o.training_frames) * 24 * (k + 1) + (l + 1) * m * 16;
   if (global) bytes += 4 * (8 * rank * rank + 4 * m) + 4 * 24 * m;
+  // Prepare's fits (at most a frame's budget, and a fallback) and its copy
+  // of the refit queue and grants.
+  const double prepared = std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1;
+  bytes += prepared * (sizeof(LocalModel) + 96 + 2 * (4 * k + heap)) + 6 * m + 3 * heap;
   return WithAllocatorSlack(bytes);
 }
 

@@ -304,6 +304,8 @@ struct SessionCounters {
   uint64_t fits_ahead = 0;        // ... of them fitted ahead for a gap in the lookahead (fit_ahead_below)
   uint64_t short_gap_fits = 0;    // ... of them for a short gap, on the frames near it (short_gap_fit_frames)
   uint64_t causal_gap_fits = 0;   // ... of them for a young predicted gap, on the frames before it (causal_gap_fit_frames)
+  uint64_t prepared_fits = 0;       // fits Prepare made for the next frame to emit ...
+  uint64_t prepared_fits_taken = 0; // ... and those its emission took instead of fitting
   uint64_t refits_waited = 0;     // marker-frames whose refit waited for the refit budget (max_refits_per_frame)
   uint64_t longest_refit_wait = 0;  // the most frames in a row one marker's refit waited
   uint64_t solves_prepared = 0;
@@ -338,6 +340,16 @@ class Session {
   // arrive in sequence order; a frame whose marker count disagrees with the
   // stream is rejected with InvalidArgument and changes nothing.
   virtual Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) = 0;
+  // Optional, between frames (after publishing what Push returned): makes
+  // now the costliest work of the next frame's emission, the local fits it
+  // will make, so that the frame which triggers that emission (the next one
+  // pushed, with a lookahead) publishes sooner. The output is the same to
+  // the bit whether it is called or not: a prepared fit that the next frame
+  // would make differently (its training frames changed, a solve adopted
+  // meanwhile ranks other neighbours) is dropped and fitted again. Costs
+  // what it saves, plus the fits dropped (SessionCounters::prepared_fits,
+  // prepared_fits_taken). Nothing to do at lookahead 0.
+  virtual void Prepare() {}
   // End of stream: publishes every held frame (their lookahead is what exists).
   virtual void Flush(std::vector<RepairedFrame>* ready) = 0;
   // Forgets everything (models, window, pending frames are dropped: the caller

@@ -9,9 +9,19 @@
 // and adopting a finished one, which is what a mendd worker does per frame.
 // The counters are quantiles over every frame of every iteration:
 //   p50_us, p99_us, p999_us, max_us  per-frame work
-//   frames_per_s                     frames / (sum of per-frame work): the rate
-//                                    one core sustains through the engine
-// The reported Time is the per-frame work of one whole replay.
+//   frames_per_s                     frames / (sum of per-frame work, Prepare's
+//                                    included): the rate one core sustains
+//                                    through the engine
+// The reported Time is the per-frame work of one whole replay (Prepare's
+// included).
+//
+// "prepare" argument (BM_RecordingReplay, BM_RecordingReplayPaced): 1 calls
+// Session::Prepare after each frame, outside the timed region, as mendd does
+// once it has handed the frame's output to its publisher: the next frame's
+// local fits are made then, so the frame that triggers that emission does not
+// wait for them (the output is the same to the bit). p50_us .. max_us are
+// then the frame's own work, what delays its publication; work_p99_us is the
+// p99 of that plus the Prepare after it, prepare_p99_us Prepare's alone.
 //
 // Where the window solve runs ("solves" argument):
 //   0  inline on the session thread between frames, outside the timed region
@@ -149,7 +159,7 @@ double Quantile(std::vector<double>* v, double q) {
 // Replays `motion` through a fresh session once per iteration; see the file
 // comment for what is timed and reported.
 void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptions& options,
-               bool background, bool paced = false) {
+               bool background, bool paced = false, bool prepare = false) {
   StreamInfo info{"bench", "", motion.labels, motion.rate_hz, motion.skeleton};
   auto session = Session::Create(info, options);
   if (!session.ok()) {
@@ -159,8 +169,12 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   std::vector<Frame> frames;
   frames.reserve(static_cast<size_t>(motion.frame_count()));
   for (int f = 0; f < motion.frame_count(); ++f) frames.push_back(motion.FrameAt(f));
-  std::vector<double> per_frame_us;
+  std::vector<double> per_frame_us, prepare_us, work_us;
   per_frame_us.reserve(frames.size() * 4);
+  if (prepare) {
+    prepare_us.reserve(frames.size() * 4);
+    work_us.reserve(frames.size() * 4);
+  }
   std::unique_ptr<BackgroundSolver> solver;
   if (background) solver = std::make_unique<BackgroundSolver>();
   std::vector<RepairedFrame> out;
@@ -168,6 +182,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   uint64_t published = 0;
   uint64_t fills[11] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap, causal-gap fits; refits waited
   uint64_t longest_wait = 0;
+  uint64_t prepared[2] = {};  // fits Prepare made, and those taken
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     double replay_us = 0.0;
@@ -216,6 +231,14 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
       }
       per_frame_us.push_back(us);
       replay_us += us;
+      if (prepare) {  // timed apart: after the frame's output is out
+        const Clock::time_point p0 = Clock::now();
+        (*session)->Prepare();
+        const double pus = std::chrono::duration<double, std::micro>(Clock::now() - p0).count();
+        prepare_us.push_back(pus);
+        work_us.push_back(us + pus);
+        replay_us += pus;
+      }
       published += out.size();
       benchmark::DoNotOptimize(out.data());
     }
@@ -238,12 +261,19 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     fills[9] += c.causal_gap_fits;
     fills[10] += c.refits_waited;
     longest_wait = std::max(longest_wait, c.longest_refit_wait);
+    prepared[0] += c.prepared_fits;
+    prepared[1] += c.prepared_fits_taken;
     (*session)->Reset();
     state.SetIterationTime(replay_us * 1e-6);
   }
   state.SetItemsProcessed(static_cast<int64_t>(per_frame_us.size()));
   double total = 0.0;
   for (double us : per_frame_us) total += us;
+  for (double us : prepare_us) total += us;
+  if (prepare) {
+    state.counters["prepare_p99_us"] = Quantile(&prepare_us, 0.99);
+    state.counters["work_p99_us"] = Quantile(&work_us, 0.99);
+  }
   state.counters["frames_per_s"] = total > 0 ? 1e6 * static_cast<double>(per_frame_us.size()) / total : 0.0;
   state.counters["p50_us"] = Quantile(&per_frame_us, 0.50);
   state.counters["p99_us"] = Quantile(&per_frame_us, 0.99);
@@ -263,6 +293,10 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   state.counters["causal_gap_fits"] = static_cast<double>(fills[9]) / iterations;
   state.counters["refits_waited"] = static_cast<double>(fills[10]) / iterations;
   state.counters["longest_refit_wait"] = static_cast<double>(longest_wait);
+  if (prepare) {
+    state.counters["prepared_fits"] = static_cast<double>(prepared[0]) / iterations;
+    state.counters["prepared_taken"] = static_cast<double>(prepared[1]) / iterations;
+  }
 }
 
 void BM_SessionPush(benchmark::State& state) {
@@ -308,13 +342,14 @@ void RecordingReplay(benchmark::State& state, bool paced) {
   o.lookahead_frames = static_cast<int>(state.range(2));
   state.SetLabel(std::string(OcclusionProtocolName(protocol)) + ", " +
                  std::to_string(cut.marker_count()) + " markers, " + std::to_string(cut.frame_count()) + " frames");
-  RunReplay(state, cut, o, state.range(3) != 0, paced);
+  RunReplay(state, cut, o, state.range(3) != 0, paced, state.range(4) != 0);
 }
 
 void BM_RecordingReplay(benchmark::State& state) { RecordingReplay(state, false); }
 BENCHMARK(BM_RecordingReplay)
-    ->ArgNames({"protocol", "window", "lookahead", "solves"})
-    ->ArgsProduct({{0, 1, 2, 4}, {240, 1200}, {0, 30}, {0, 1}})
+    ->ArgNames({"protocol", "window", "lookahead", "solves", "prepare"})
+    ->ArgsProduct({{0, 1, 2, 4}, {240, 1200}, {0, 30}, {0, 1}, {0}})
+    ->ArgsProduct({{0, 1, 2, 3, 4}, {240}, {30}, {0}, {1}})
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);
 
@@ -327,8 +362,8 @@ BENCHMARK(BM_RecordingReplay)
 // between frames, each frame finds colder caches.
 void BM_RecordingReplayPaced(benchmark::State& state) { RecordingReplay(state, true); }
 BENCHMARK(BM_RecordingReplayPaced)
-    ->ArgNames({"protocol", "window", "lookahead", "solves"})
-    ->ArgsProduct({{0, 1, 2, 4}, {240}, {30}, {0, 1}})
+    ->ArgNames({"protocol", "window", "lookahead", "solves", "prepare"})
+    ->ArgsProduct({{0, 1, 2, 4}, {240}, {30}, {0, 1}, {0, 1}})
     ->Iterations(1)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);

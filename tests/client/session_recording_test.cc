@@ -146,6 +146,84 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
   EXPECT_EQ((*session)->counters().quick_fits, 0u);
 }
 
+// Session::Prepare between frames (as mendd calls it once a frame is out)
+// makes the next frame's local fits ahead; that frame takes those the frames
+// pushed meanwhile did not change and fits the others itself. So every
+// published value, state, error estimate and flag is the same to the bit as
+// without it, at the 2 s window of the benchmarks and mendd's 10 s, on every
+// protocol, with window solves adopted (which can rank other neighbours
+// between Prepare and the frame), and most fits of `long` and `burst` are
+// taken. At lookahead 0 the next frame is not there yet: nothing prepared.
+TEST(SessionOnRecording, PreparedFitsLeaveEveryOutputBitForBit) {
+  Motion truth;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  struct Run {
+    std::vector<RepairedFrame> frames;
+    SessionCounters counters;
+  };
+  const auto replay = [](const Motion& cut, const SessionOptions& o, bool prepare, Run* run) {
+    auto session = Session::Create(StreamInfo{"prepare", "", cut.labels, cut.rate_hz, cut.skeleton}, o);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    std::vector<RepairedFrame> out;
+    for (int f = 0; f < cut.frame_count(); ++f) {
+      out.clear();
+      ASSERT_TRUE((*session)->Push(cut.FrameAt(f), &out).ok());
+      for (RepairedFrame& r : out) run->frames.push_back(std::move(r));
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+      if (prepare) (*session)->Prepare();
+    }
+    out.clear();
+    (*session)->Flush(&out);
+    for (RepairedFrame& r : out) run->frames.push_back(std::move(r));
+    run->counters = (*session)->counters();
+  };
+  for (int window : {240, 1200}) {
+    for (int lookahead : {30, 0}) {
+      for (const auto protocol : streaming::AllOcclusionProtocols()) {
+        const std::string name = std::string(streaming::OcclusionProtocolName(protocol)) + ", window " +
+                                 std::to_string(window) + ", lookahead " + std::to_string(lookahead);
+        Motion cut;
+        ASSERT_NO_FATAL_FAILURE(CutInto(truth, protocol, 1, &cut));
+        SessionOptions o;
+        o.window_frames = window;
+        o.lookahead_frames = lookahead;
+        Run plain, prepared;
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, false, &plain));
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, true, &prepared));
+        ASSERT_EQ(plain.frames.size(), prepared.frames.size()) << name;
+        int differ = 0;
+        for (size_t i = 0; i < plain.frames.size(); ++i) {
+          const RepairedFrame& a = plain.frames[i];
+          const RepairedFrame& b = prepared.frames[i];
+          const bool same = a.input.sequence == b.input.sequence && a.state == b.state &&
+                            a.deadline_missed == b.deadline_missed &&
+                            a.position_mm.size() == b.position_mm.size() && a.error_mm.size() == b.error_mm.size() &&
+                            std::equal(a.position_mm.data(), a.position_mm.data() + a.position_mm.size(),
+                                       b.position_mm.data()) &&
+                            std::equal(a.error_mm.data(), a.error_mm.data() + a.error_mm.size(), b.error_mm.data());
+          differ += same ? 0 : 1;
+        }
+        EXPECT_EQ(differ, 0) << name;
+        const SessionCounters& p = prepared.counters;
+        EXPECT_EQ(p.local_fits, plain.counters.local_fits) << name;
+        EXPECT_EQ(p.quick_fits, plain.counters.quick_fits) << name;
+        EXPECT_EQ(plain.counters.prepared_fits, 0u) << name;
+        EXPECT_LE(p.prepared_fits_taken, p.prepared_fits) << name;
+        if (lookahead == 0) {
+          EXPECT_EQ(p.prepared_fits, 0u) << name;
+        } else if (protocol == streaming::OcclusionProtocol::kLong || protocol == streaming::OcclusionProtocol::kBurst) {
+          EXPECT_GT(p.prepared_fits_taken, p.local_fits / 2) << name;
+        } else {
+          EXPECT_GT(p.prepared_fits_taken, 0u) << name;
+        }
+      }
+    }
+  }
+}
+
 // No fill of the local method (the default) steps farther from the value
 // published the frame before than a marker on a body moves in a frame (20 m/s,
 // plus 50 mm), over 8 seeds of the burst at mend eval's timing; with the global

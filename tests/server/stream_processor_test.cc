@@ -42,6 +42,11 @@ class RecordingSink : public StreamSink {
     solves.push_back(std::move(ticket));
   }
   void SetQueueShareBytes(uint64_t bytes) override { queue_shares.push_back(bytes); }
+  bool MoreQueued() const override {
+    ++more_queued_asked;
+    return false;
+  }
+  mutable int more_queued_asked = 0;  // MoreQueued calls (the processor asks before Prepare)
   std::vector<uint64_t> queue_shares;                 // every SetQueueShareBytes, in order
   bool defer_solves = false;                          // run later, by hand
   std::vector<std::shared_ptr<SolveTicket>> deferred;
@@ -721,7 +726,9 @@ TEST(StreamProcessor, SolveOfAReplacedSessionIsDiscarded) {
 }
 
 // The daemon's way (solves back in time, adopted on arrival) and the strict
-// way (wait for a late solve) both give exactly FillByStreaming's output.
+// way (wait for a late solve) both give exactly FillByStreaming's output, and
+// so they do with the next frame's fits prepared between frames (prepare_fits;
+// FillByStreaming does not prepare).
 TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
   streaming::Motion motion;
   motion.rate_hz = kRate;
@@ -742,9 +749,11 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
   auto offline = streaming::FillByStreaming(motion, *options);
   ASSERT_TRUE(offline.ok());
 
-  for (bool wait : {false, true}) {
+  for (int run = 0; run < 4; ++run) {
+    const bool wait = run % 2 == 1;
     StreamProcessorOptions po = Options(50.0);
     po.wait_for_late_solves = wait;
+    po.prepare_fits = run >= 2;  // Session::Prepare between frames changes no output
     Fixture fx(po);
     fx.sink.defer_solves = true;
     fx.processor.OnDescription(Description(1), 0);
@@ -778,10 +787,13 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
       if (m.kind != OutboundMessage::Kind::kFrame) continue;
       ASSERT_LT(f, frames);
       for (int k = 0; k < 3 * kMarkers; ++k)
-        ASSERT_EQ(m.frame.position_mm[k], offline->motion.position_mm(f, k)) << wait << " " << f;
+        ASSERT_EQ(m.frame.position_mm[k], offline->motion.position_mm(f, k)) << run << " " << f;
       ++f;
     }
     EXPECT_EQ(f, frames);
+    if (po.prepare_fits) {
+      EXPECT_GE(fx.sink.more_queued_asked, frames - 5);
+    }
     EXPECT_GT(fx.metrics->Snapshot().solves, 0u);
     EXPECT_EQ(fx.metrics->Snapshot().solves_late, 0u);
   }

@@ -89,6 +89,7 @@ double Run(const Case& c) {
       job->Run();
       session.AdoptWindowSolve(std::move(job));
     }
+    session.Prepare();  // as mendd does between frames
   }
   return PeakRssBytes() - before;
 }
