@@ -349,6 +349,7 @@ void BM_RecordingReplay(benchmark::State& state) { RecordingReplay(state, false)
 BENCHMARK(BM_RecordingReplay)
     ->ArgNames({"protocol", "window", "lookahead", "solves", "prepare"})
     ->ArgsProduct({{0, 1, 2, 4}, {240, 1200}, {0, 30}, {0, 1}, {0}})
+    ->Args({3, 240, 30, 0, 0})
     ->ArgsProduct({{0, 1, 2, 3, 4}, {240}, {30}, {0}, {1}})
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);

@@ -45,6 +45,7 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
                                          {{"--workers", "0"}, "workers"},
                                          {{"--memory-wait-ms", "-1"}, "memory-wait-ms"},
                                          {{"--inline-frames", "2"}, "inline-frames"},
+                                         {{"--prepare-fits", "2"}, "prepare-fits"},
                                          {{"--memory-wait-ms", "60001"}, "memory-wait-ms"},
                                          {{"--max-message-bytes", "10"}, "max-message-bytes"},
                                          {{"--max-memory-mb", "-1"}, "max-memory-mb"},
