@@ -36,6 +36,8 @@ void ToWire(const StreamStatsSnapshot& s, mend::v1::StreamStats* out) {
   out->set_queue_memory_bytes(s.queue_memory_bytes);
   out->set_queue_bytes(s.queue_bytes);
   out->set_solves(s.solves);
+  out->set_prepared_fits(s.prepared_fits);
+  out->set_prepared_fits_taken(s.prepared_fits_taken);
   out->set_state(StreamStateName(s.state));
 }
 

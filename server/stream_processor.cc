@@ -160,6 +160,8 @@ uint64_t StreamProcessor::DropSession() {
     const auto& c = session_->counters();
     solves_before_ += c.solves_adopted;
     solves_late_before_ += c.solves_late;
+    prepared_before_ += c.prepared_fits;
+    prepared_taken_before_ += c.prepared_fits_taken;
     invalid_before_ += c.invalid_values;
     session_.reset();
   }
@@ -629,6 +631,8 @@ void StreamProcessor::Apply(Deltas* d) {
     s.model_rank = c ? c->current_rank : 0;
     s.solves = solves_before_ + (c ? c->solves_adopted : 0);
     s.solves_late = solves_late_before_ + (c ? c->solves_late : 0);
+    s.prepared_fits = prepared_before_ + (c ? c->prepared_fits : 0);
+    s.prepared_fits_taken = prepared_taken_before_ + (c ? c->prepared_fits_taken : 0);
     s.memory_bytes = session_bytes_;
     s.queue_memory_bytes = queue_bytes_;
     decoder_invalid_ += d->invalid_values;

@@ -361,6 +361,9 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
   EXPECT_EQ(differ, 0) << "max difference " << max_diff << " mm; mendd adopted " << stats.solves()
                        << " solves; log: " << daemon->Log();
   EXPECT_GT((!mask->array()).count(), 0);
+  // mendd made fits between frames (--prepare-fits, the default) and its
+  // frames took them; mend fill did not, and the outputs are equal.
+  EXPECT_GT(stats.prepared_fits_taken(), 0u) << stats.prepared_fits();
 }
 
 // `mend eval --via` scores what a running mendd publishes: with the same
