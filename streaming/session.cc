@@ -763,6 +763,7 @@ class SessionImpl final : public Session {
     grants_.granted.assign(markers_, 0);
     grants_.reserved = 0;
     prepared_.clear();
+    ahead_due_frame_ = -1;
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
     scan_words_ = (markers_ + 63) / 64;
@@ -785,6 +786,7 @@ class SessionImpl final : public Session {
       return Status::InvalidArgument("frame has " + std::to_string(frame.residual_mm.size()) +
                                      " residuals; expected 0 or " + std::to_string(markers_));
     }
+    FitAheadIfDue();
     AdoptIfDue();
     Slot slot;
     slot.in = frame;
@@ -831,6 +833,7 @@ class SessionImpl final : public Session {
   // or not; what it saves is the time of the frame that triggers that
   // emission. At lookahead 0 that frame is not here yet: nothing to do.
   void Prepare() override {
+    FitAheadIfDue();
     prepared_.clear();
     const int64_t t = emitted_;
     if (t >= pushed_ || opt_.method != SessionMethod::kLocal || !model_) return;
@@ -892,6 +895,7 @@ class SessionImpl final : public Session {
 
   void AdoptWindowSolve(std::unique_ptr<WindowSolveJob> job) override {
     if (!job) return;
+    FitAheadIfDue();  // on the model they were due with
     solve_outstanding_ = false;
     auto* j = dynamic_cast<Job*>(job.get());
     if (!j || !j->result()) return;
@@ -1229,6 +1233,17 @@ class SessionImpl final : public Session {
   // with the frames the lookahead holds now). That frame then takes them
   // instead of fitting, so the fits of markers that vanish together are
   // spread over the frames before.
+  // The fits ahead of the last frame emitted, if not done yet: at the start
+  // of the next Push, Emit, AdoptWindowSolve or Prepare, whichever comes
+  // first, so on the same state wherever they run (nothing between the end
+  // of an Emit and those changes what they read).
+  void FitAheadIfDue() {
+    if (ahead_due_frame_ < 0) return;
+    const int64_t t = ahead_due_frame_;
+    ahead_due_frame_ = -1;
+    FitAhead(t, ahead_due_fits_);
+  }
+
   void FitAhead(int64_t t, int fits) {
     while (!gap_starts_.empty() && gap_starts_.front().frame <= t) gap_starts_.pop_front();
     if (opt_.method != SessionMethod::kLocal || !model_) return;
@@ -1556,6 +1571,7 @@ class SessionImpl final : public Session {
 
   // --- emission -----------------------------------------------------------
   void Emit(std::vector<RepairedFrame>* ready) {
+    FitAheadIfDue();
     const int64_t t = emitted_;
     Slot& slot = At(t);
     const Frame& in = slot.in;
@@ -1600,7 +1616,11 @@ class SessionImpl final : public Session {
       FillMarker(m, t, &fits, &slot);
     }
     ReleaseRefitGrantAfter(markers_ - 1, &grants_);
-    FitAhead(t, fits);
+    // The fits ahead (for gaps later in the lookahead) are due before the
+    // next change of the session's state (FitAheadIfDue); done by Prepare,
+    // they leave this frame's time.
+    ahead_due_frame_ = t;
+    ahead_due_fits_ = fits;
     slot.emitted = true;
     ++emitted_;
     ++counters_.frames_out;
@@ -2432,6 +2452,8 @@ class SessionImpl final : public Session {
     LocalModel model;
   };
   std::vector<PreparedFit> prepared_;
+  int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
+  int ahead_due_fits_ = 0;        // ... and the fits that frame made
   std::vector<int> prepare_waiting_;
   RefitGrants prepare_grants_;
   std::vector<uint8_t> prepare_usable_;

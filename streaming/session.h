@@ -342,8 +342,9 @@ class Session {
   virtual Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) = 0;
   // Optional, between frames (after publishing what Push returned): makes
   // now the costliest work of the next frame's emission, the local fits it
-  // will make, so that the frame which triggers that emission (the next one
-  // pushed, with a lookahead) publishes sooner. The output is the same to
+  // will make (and the fits ahead, for gaps later in the lookahead, that the
+  // last emission scheduled), so that the frame which triggers that emission
+  // (the next one pushed, with a lookahead) publishes sooner. The output is the same to
   // the bit whether it is called or not: a prepared fit that the next frame
   // would make differently (its training frames changed, a solve adopted
   // meanwhile ranks other neighbours) is dropped and fitted again. Costs
