@@ -1226,13 +1226,6 @@ class SessionImpl final : public Session {
     --g->reserved;
   }
 
-  // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
-  // local models of gaps that start later in the lookahead, on a frame where
-  // more gaps start than it has full fits for, are fitted now, earliest
-  // first, as their first frame would fit them (same neighbours, same frame,
-  // with the frames the lookahead holds now). That frame then takes them
-  // instead of fitting, so the fits of markers that vanish together are
-  // spread over the frames before.
   // The fits ahead of the last frame emitted, if not done yet: at the start
   // of the next Push, Emit, AdoptWindowSolve or Prepare, whichever comes
   // first, so on the same state wherever they run (nothing between the end
@@ -1244,6 +1237,13 @@ class SessionImpl final : public Session {
     FitAhead(t, ahead_due_fits_);
   }
 
+  // Fits ahead: while frame t has spent fewer than fit_ahead_below fits, the
+  // local models of gaps that start later in the lookahead, on a frame where
+  // more gaps start than it has full fits for, are fitted now, earliest
+  // first, as their first frame would fit them (same neighbours, same frame,
+  // with the frames the lookahead holds now). That frame then takes them
+  // instead of fitting, so the fits of markers that vanish together are
+  // spread over the frames before.
   void FitAhead(int64_t t, int fits) {
     while (!gap_starts_.empty() && gap_starts_.front().frame <= t) gap_starts_.pop_front();
     if (opt_.method != SessionMethod::kLocal || !model_) return;
@@ -2013,7 +2013,8 @@ class SessionImpl final : public Session {
     plan.current_usable = current_usable;
     // A gap too short to be worth a fit: the current model serves if its
     // neighbours are usable, else the marker is carried with its nearest
-    // markers and interpolated to the return.
+    // markers and interpolated to the return. So with too few neighbours
+    // left to fit (then none of the current model's is usable either).
     if (FitsNoModel(tr.last_seen + 1, back) || nb->size() < 3) return plan;
     const bool same = Current(tr, *nb, t);
     // A model of the same neighbours fitted less than the refit interval
