@@ -854,13 +854,8 @@ class SessionImpl final : public Session {
       if (AheadUsable(tr, t, gap_start, prepare_usable_)) continue;
       const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
       if (plan.step != FitStep::kFit) continue;
-      ++fits;
-      const int span = FitSpan(tr.last_seen + 1, back, t);
-      const bool valid = PrepareFit(m, nb, t, plan.full_budget ? span : opt_.quick_fit_frames);
-      if (plan.full_budget && span > 0 && !valid) {
-        ++fits;
-        PrepareFit(m, nb, t, 0);
-      }
+      FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
+                   [&](int fit_span) { return PrepareFit(m, nb, t, fit_span); });
     }
   }
 
@@ -1329,7 +1324,8 @@ class SessionImpl final : public Session {
     p.t = t;
     p.span = span;
     p.neighbours = nb;
-    p.model = FitLocalOn(m, nb, t, span, &p.reads);
+    p.reads = ReadsOf(t, span);
+    p.model = FitLocalOn(m, nb, t, &p.reads);
     ++counters_.prepared_fits;
     const bool valid = p.model.valid;
     prepared_.push_back(std::move(p));
@@ -1340,7 +1336,7 @@ class SessionImpl final : public Session {
   // frame and span when the frames pushed since add none of its training
   // frames (then it is the same model to the bit).
   LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
-    const FitReads reads = ReadsOf(t, span);
+    FitReads reads = ReadsOf(t, span);
     for (size_t i = 0; i < prepared_.size(); ++i) {
       PreparedFit& p = prepared_[i];
       if (p.marker != m || p.t != t || p.span != span || p.neighbours != neighbours) continue;
@@ -1356,18 +1352,17 @@ class SessionImpl final : public Session {
       ++counters_.prepared_fits_taken;
       return lm;
     }
-    FitReads unused;
-    return FitLocalOn(m, neighbours, t, span, &unused);
+    return FitLocalOn(m, neighbours, t, &reads);
   }
 
-  // Fits the local model of m on the window, weighting frames near t.
-  // span > 0: on the frames within `span` of t only (a quick fit, or a short
-  // gap's; the caller marks which, LocalModel::quick). *reads: the frames it
-  // read (for FitLocal's check of a prepared fit).
-  LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, int span, FitReads* reads) {
+  // Fits the local model of m on the frames *reads holds (ReadsOf(t, span):
+  // the window, or with span > 0 the frames within `span` of t only, for a
+  // quick fit or a short gap's; the caller marks which, LocalModel::quick),
+  // weighting frames near t. Sets reads->next (for FitLocal's check of a
+  // prepared fit).
+  LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, FitReads* reads) {
     LocalModel lm;
     lm.neighbours = neighbours;
-    *reads = ReadsOf(t, span);
     reads->next = reads->first;
     if (neighbours.size() < 3) return lm;
     // The neighbours' shape at t (their pairwise distances), to weigh
@@ -2058,6 +2053,20 @@ class SessionImpl final : public Session {
     return plan;
   }
 
+  // The fits a kFit plan makes, through fit(span) (true: the model is valid):
+  // on the frames near the gap (`span`, FitSpan; 0 = the whole window), or
+  // the quick span when the full budget is spent. A fit near its gap (a short
+  // gap's, or a young predicted gap's) that found too few frames there (the
+  // neighbours missing there too) falls back to the whole window. *fits
+  // counts them.
+  template <typename FitFn>
+  void FitAsPlanned(const FitPlan& plan, int span, int* fits, FitFn&& fit) const {
+    ++*fits;
+    if (fit(plan.full_budget ? span : opt_.quick_fit_frames) || !plan.full_budget || span <= 0) return;
+    ++*fits;
+    fit(0);
+  }
+
   void FillMarker(int m, int64_t t, int* fits, Slot* slot) {
     Track& tr = tracks_[m];
     const Frame& in = slot->in;
@@ -2103,20 +2112,14 @@ class SessionImpl final : public Session {
           break;
         case FitStep::kFit: {
           const bool full_budget = plan.full_budget;
-          ++*fits;
-          ++counters_.local_fits;
           if (!full_budget) ++counters_.quick_fits;
           const int span = FitSpan(tr.last_seen + 1, back, t);
           if (full_budget && span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
-          candidate = FitLocal(m, nb, t, full_budget ? span : opt_.quick_fit_frames);
-          // A fit on the frames near its gap (a short gap's, or a young
-          // predicted gap's) that found too few there (the neighbours missing
-          // there too) falls back to the whole window.
-          if (full_budget && span > 0 && !candidate.valid) {
-            ++*fits;
+          FitAsPlanned(plan, span, fits, [&](int fit_span) {
             ++counters_.local_fits;
-            candidate = FitLocal(m, nb, t);
-          }
+            candidate = FitLocal(m, nb, t, fit_span);
+            return candidate.valid;
+          });
           candidate.quick = !full_budget;  // a short gap's span is not for want of budget
           if (candidate.valid) {
             choice = Predictor::kLocal;
