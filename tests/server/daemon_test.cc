@@ -583,6 +583,16 @@ TEST_F(DaemonTest, AStreamsQueueHoldsNoMoreBytesThanItsShare) {
   ASSERT_TRUE(producer.ok() && sub.ok() && control.ok());
   Handshake(*producer, *sub, Info("walk", 5), 1);
   Handshake(*producer, *sub, Info("slow", 5), 1);
+  // slow's description has started its session, and the worker that ran it
+  // has let its queue go, so that its first frame finds the stream idle and
+  // the ingest thread runs it (below; the description came back may have
+  // been walk's again, and the worker still finishing it).
+  for (int i = 0; i < 250; ++i) {
+    auto status = control->Status("slow");
+    if (status.ok() && status->streams_size() == 1 && status->streams(0).memory_bytes() > 0) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  std::this_thread::sleep_for(50ms);
   ASSERT_TRUE(producer->SendFrame("slow", 1, MakeFrame(0, 5)).ok());  // its worker waits in it
   constexpr int kBig = 300, kWalk = 200;  // kWalk <= kBig
   for (int q = 0; q < kWalk; ++q) {
