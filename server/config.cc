@@ -140,6 +140,10 @@ const std::vector<Setting>& Settings() {
                  "1: between frames, with nothing of the stream queued, make the next frame's local "
                  "fits (its output unchanged, published sooner); 0: each fit in the frame that needs it",
                  &DaemonConfig::prepare_fits),
+      IntSetting("warm-lead-us",
+                 "run each stream's next emission dry this long (to 1 ms more) before its next "
+                 "frame is due, so that frame finds the caches warm (output unchanged); 0 = off",
+                 &DaemonConfig::warm_lead_us),
       IntSetting("solve-threads", "low-priority threads running window solves",
                  &DaemonConfig::solve_threads),
       IntSetting("frame-threads-nice", "nice value of the per-frame threads (negative needs root)",
@@ -221,6 +225,8 @@ Status DaemonConfig::Validate() const {
   if (stream_queue_frames < 16)
     return Status::InvalidArgument("stream-queue: must be >= 16 (got " +
                                    std::to_string(stream_queue_frames) + ")");
+  if (warm_lead_us < 0 || warm_lead_us > 100000)
+    return Status::InvalidArgument("warm-lead-us: must be in [0, 100000] (got " + std::to_string(warm_lead_us) + ")");
   if (prepare_fits != 0 && prepare_fits != 1)
     return Status::InvalidArgument("prepare-fits: must be 0 or 1 (got " + std::to_string(prepare_fits) + ")");
   if (inline_frames != 0 && inline_frames != 1)

@@ -89,6 +89,14 @@ struct DaemonConfig {
   // the output is the same to the bit), so the frame that triggers that
   // emission publishes sooner. 0: every fit runs in the frame that needs it.
   int prepare_fits = 1;
+  // Microseconds before a stream's next frame is due (its last frame's
+  // arrival plus one frame at the stream's rate) that the ingest thread runs
+  // that frame's emission dry (streaming::Session::Warm), if nothing of the
+  // stream is queued or running then: at the capture rate the frame then
+  // finds its code and data in the caches. The ingest thread's wait has a
+  // resolution of 1 ms, so the warm comes between this and this + 1 ms before
+  // the frame. 0: no warming; at most 100000. Streams above 1000 Hz are not warmed.
+  int warm_lead_us = 500;
   int worker_threads = 2;  // run the per-stream sessions (one serial queue per stream)
   int solve_threads = 1;   // run background window solves at low priority (nice 10)
   // Nice value of the per-frame threads (ingest, workers, publisher); 0 =

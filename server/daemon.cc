@@ -61,6 +61,10 @@ std::string StreamIdOf(const mend::v1::IngestMessage& m) {
   }
 }
 
+// The resolution of the ingest thread's wait (zmq::poll takes milliseconds):
+// a warm is run up to this early (daemon.h, "Warming").
+constexpr int64_t kWarmResolutionNs = 1'000'000;
+
 // What a queued description holds (memory_budget.h).
 uint64_t DescriptionBytes(const streaming::StreamInfo& info) {
   uint64_t bytes = kQueuedMessageBytes + info.stream_id.size() + info.source.size() +
@@ -100,6 +104,8 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   }
 
   bool MoreQueued() const override { return queued.load(std::memory_order_relaxed) > 0; }
+
+  void WarmDueAt(int64_t steady_ns) override { warm_due_ns.store(steady_ns, std::memory_order_relaxed); }
 
   void SetQueueShareBytes(uint64_t bytes) override {
     queue_share_bytes.store(bytes, std::memory_order_relaxed);
@@ -145,6 +151,17 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
     } release{serial.get()};
     Run(fn);
   }
+  // processor->OnWarm on the calling thread, after a serial->TryClaim() that
+  // returned true; then hands the queue back. Not a message: `taken` stays.
+  void WarmClaimed() {
+    struct Release {
+      SerialQueue* q;
+      ~Release() { q->Release(); }
+    } release{serial.get()};
+    busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
+    processor->OnWarm(SteadyNowNs());
+    busy_since_ns.store(0, std::memory_order_relaxed);
+  }
   template <typename F>
   void Run(F& fn) {
     busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
@@ -163,6 +180,7 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   std::atomic<uint64_t> queue_share_bytes{0};  // set by the processor (SetQueueShareBytes)
   std::atomic<uint64_t> taken{0};         // messages its worker has finished (progress)
   std::atomic<int64_t> busy_since_ns{0};  // start of the message its worker runs now; 0 = none
+  std::atomic<int64_t> warm_due_ns{0};    // WarmDueAt: when to warm its session; 0 = not
   bool stalled = false;  // the ingest_token_ holder only: its last wait for room timed out
 };
 
@@ -234,6 +252,7 @@ Daemon::Daemon(DaemonConfig config, SessionFactory factory)
   processor_options_.log_interval_ns = config_.log_interval_ms * 1'000'000;
   processor_options_.wait_for_late_solves = config_.late_solves == "wait";
   processor_options_.prepare_fits = config_.prepare_fits != 0;
+  processor_options_.warm_lead_ns = int64_t{config_.warm_lead_us} * 1000;
   processor_options_.memory_budget = std::make_shared<MemoryBudget>(config_.MemoryBudgetBytes());
   processor_options_.queue_frames = config_.stream_queue_frames;
   processor_options_.memory_wait_ns = config_.memory_wait_ms * 1'000'000;
@@ -542,9 +561,16 @@ void Daemon::IngestLoop() {
     return leading;  // more may be waiting
   };
   while (leading && !stop_ingest_.load(std::memory_order_relaxed)) {
+    // Wait for a message, or until the next warm is due (RunDueWarms runs it
+    // up to the 1 ms resolution of the wait early: rounded up here).
+    const int64_t next_warm_ns = RunDueWarms(&token, &leading);
+    if (!leading) return;  // taken over while a warm ran
+    int64_t wait_ms = 50;
+    if (next_warm_ns > 0)
+      wait_ms = std::clamp<int64_t>((next_warm_ns - kWarmResolutionNs - SteadyNowNs() + 999'999) / 1'000'000, 0, 50);
     try {
       zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0}};
-      zmq::poll(items, 1, std::chrono::milliseconds(50));
+      zmq::poll(items, 1, std::chrono::milliseconds(wait_ms));
       if (!(items[0].revents & ZMQ_POLLIN)) continue;
     } catch (const zmq::error_t& e) {
       if (e.num() == ETERM) return;
@@ -557,6 +583,43 @@ void Daemon::IngestLoop() {
   // Shutdown: take what the producers already delivered, then stop.
   while (drain_ready(1 << 16)) {
   }
+}
+
+int64_t Daemon::RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading) {
+  if (config_.warm_lead_us <= 0) return 0;
+  int64_t next = 0;
+  std::vector<std::shared_ptr<StreamEntry>> due;
+  const int64_t now = SteadyNowNs();
+  {
+    std::lock_guard lock(streams_mu_);
+    for (const auto& [id, e] : streams_) {
+      const int64_t at = e->warm_due_ns.load(std::memory_order_relaxed);
+      if (at == 0) continue;
+      if (at - kWarmResolutionNs <= now) {
+        due.push_back(e);
+      } else if (next == 0 || at < next) {
+        next = at;
+      }
+    }
+  }
+  for (const auto& e : due) {
+    // Not if a frame came meanwhile (it cleared or moved the time).
+    int64_t at = e->warm_due_ns.load(std::memory_order_relaxed);
+    if (at == 0 || at - kWarmResolutionNs > now ||
+        !e->warm_due_ns.compare_exchange_strong(at, 0, std::memory_order_relaxed))
+      continue;
+    if (!e->serial->TryClaim()) continue;  // something of it queued or running
+    // As for a frame run here: the socket given up meanwhile.
+    ingest_free_since_ns_.store(SteadyNowNs(), std::memory_order_relaxed);
+    token->unlock();
+    e->WarmClaimed();
+    if (!token->try_lock()) {
+      *leading = false;  // taken over meanwhile
+      return 0;
+    }
+    ingest_free_since_ns_.store(0, std::memory_order_relaxed);
+  }
+  return next;
 }
 
 void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest,

@@ -42,6 +42,15 @@
 // and the first one ends once its frame returns. A stream that is busy gets
 // its frames queued for its worker as before, in order behind what it runs.
 //
+// Warming (warm_lead_us, default 500): after a stream's frame, the processor
+// names the time its next frame is due less the lead (StreamSink::WarmDueAt);
+// the ingest thread wakes then (its wait has a 1 ms resolution: between the
+// lead and the lead + 1 ms before the frame) and, if nothing of the stream is
+// queued or running, claims the stream's queue as for a frame and runs the
+// next emission dry (StreamProcessor::OnWarm, streaming::Session::Warm), so
+// the frame it is about to run finds its code and data in this core's caches.
+// A frame that came first cancels its warm.
+//
 // Shutdown (signal or RequestStop): the ingest thread reads what is already
 // queued and stops; queued window solves finish; every stream is drained
 // (held frames published, StreamEnded "shutdown"); the publisher sends all it
@@ -113,6 +122,11 @@ class Daemon {
   // when stopping, or when it ran a frame inline and another ingest thread
   // had taken the socket meanwhile.
   void IngestLoop();
+  // Runs, on the calling ingest thread (the token holder), the warms that are
+  // due within the wait's resolution of streams with nothing queued or
+  // running (see "Warming" above); returns the earliest warm still to come,
+  // 0 for none. *token, *leading: as for HandleIngest.
+  int64_t RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading);
   void StartIngestThread();
   // *token: the ingest socket's; HandleIngest may give it up to run a frame
   // and sets *leading = false if it could not take it back.

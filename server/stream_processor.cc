@@ -162,6 +162,7 @@ uint64_t StreamProcessor::DropSession() {
     solves_late_before_ += c.solves_late;
     prepared_before_ += c.prepared_fits;
     prepared_taken_before_ += c.prepared_fits_taken;
+    warms_before_ += c.warms;
     invalid_before_ += c.invalid_values;
     session_.reset();
   }
@@ -251,6 +252,7 @@ void StreamProcessor::PublishDescription(int64_t now_ns) {
 void StreamProcessor::OnFrame(IngestedFrame frame, int64_t now_ns) {
   Deltas deltas;
   last_activity_ns_ = now_ns;
+  if (options_.warm_lead_ns > 0) sink_->WarmDueAt(0);  // this frame came: no warm is due for it
   const int markers = info_ ? info_->marker_count() : 0;
   if (info_ == nullptr) {
     Reject("unknown_stream", "frame before the stream's description", now_ns, &deltas);
@@ -303,6 +305,7 @@ void StreamProcessor::OnFrame(IngestedFrame frame, int64_t now_ns) {
       }
       Feed(&released_, now_ns, &deltas);
       PrepareNext(now_ns, &deltas);
+      ScheduleWarm(now_ns);
     }
   }
   Apply(&deltas);
@@ -317,6 +320,28 @@ void StreamProcessor::PrepareNext(int64_t now_ns, Deltas* deltas) {
   } catch (...) {
     SessionFailed("Prepare threw", now_ns, deltas);
   }
+}
+
+void StreamProcessor::ScheduleWarm(int64_t arrived_ns) {
+  if (options_.warm_lead_ns <= 0 || !session_ || state_ != StreamState::kActive || !info_ ||
+      !(info_->rate_hz > 0.0 && info_->rate_hz <= 1000.0) || sink_->MoreQueued())
+    return;
+  const int64_t period_ns = static_cast<int64_t>(1e9 / info_->rate_hz);
+  if (period_ns <= options_.warm_lead_ns) return;
+  sink_->WarmDueAt(arrived_ns + period_ns - options_.warm_lead_ns);
+}
+
+void StreamProcessor::OnWarm(int64_t now_ns) {
+  if (!session_ || state_ != StreamState::kActive || sink_->MoreQueued()) return;
+  Deltas deltas;
+  try {
+    session_->Warm();
+  } catch (const std::exception& e) {
+    SessionFailed(std::string("Warm threw: ") + e.what(), now_ns, &deltas);
+  } catch (...) {
+    SessionFailed("Warm threw", now_ns, &deltas);
+  }
+  Apply(&deltas);
 }
 
 void StreamProcessor::OnEnd(uint64_t epoch, uint64_t last_sequence, int64_t now_ns) {
@@ -633,6 +658,7 @@ void StreamProcessor::Apply(Deltas* d) {
     s.solves_late = solves_late_before_ + (c ? c->solves_late : 0);
     s.prepared_fits = prepared_before_ + (c ? c->prepared_fits : 0);
     s.prepared_fits_taken = prepared_taken_before_ + (c ? c->prepared_fits_taken : 0);
+    s.warms = warms_before_ + (c ? c->warms : 0);
     s.memory_bytes = session_bytes_;
     s.queue_memory_bytes = queue_bytes_;
     decoder_invalid_ += d->invalid_values;

@@ -150,6 +150,10 @@ class StreamSink {
   // A message of the stream waits in its queue (then the processor does not
   // prepare the next frame's work ahead: that frame is about to run anyway).
   virtual bool MoreQueued() const { return false; }
+  // The processor would have OnWarm called at this steady-clock time (ns),
+  // by the thread likeliest to run its next frame; 0: no warm due (a frame
+  // came, or the stream has no session). The last call counts.
+  virtual void WarmDueAt(int64_t /*steady_ns*/) {}
 };
 
 using SessionFactory = std::function<Result<std::unique_ptr<streaming::Session>>(
@@ -183,6 +187,11 @@ struct StreamProcessorOptions {
   // (StreamSink::MoreQueued): streaming::Session::Prepare, the next frame's
   // local fits made now (DaemonConfig::prepare_fits).
   bool prepare_fits = false;
+  // After a frame of a stream at a known rate of at most 1000 Hz: the time
+  // to warm its session (OnWarm, streaming::Session::Warm) is handed to the
+  // sink (StreamSink::WarmDueAt), this long before the next frame is due.
+  // 0: none (DaemonConfig::warm_lead_us).
+  int64_t warm_lead_ns = 0;
 };
 
 // A stream's share of the memory budget: its session's most
@@ -220,6 +229,10 @@ class StreamProcessor {
   uint64_t OnReset(int64_t now_ns);
   void OnShutdown(int64_t now_ns);
   void OnSolveDone(const std::shared_ptr<SolveTicket>& ticket);
+  // When the warm the processor asked for (StreamSink::WarmDueAt) is due:
+  // streaming::Session::Warm, if the stream is active and nothing of it is
+  // queued (a frame that is queued is about to run anyway).
+  void OnWarm(int64_t now_ns);
 
   const std::string& stream_id() const { return stream_id_; }
   StreamState state() const { return state_; }
@@ -251,6 +264,9 @@ class StreamProcessor {
   // After the frames an OnFrame released: Session::Prepare when
   // options_.prepare_fits and nothing more of the stream is queued.
   void PrepareNext(int64_t now_ns, Deltas* deltas);
+  // After PrepareNext: asks the sink for a warm options_.warm_lead_ns before
+  // the next frame is due, one frame at the stream's rate after `arrived_ns`.
+  void ScheduleWarm(int64_t arrived_ns);
   void FlushSession(int64_t now_ns, Deltas* deltas);
   void Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns, int64_t now_ns,
             Deltas* deltas);
@@ -295,7 +311,7 @@ class StreamProcessor {
   // Session counters of replaced sessions, so totals survive a restart.
   uint64_t solves_before_ = 0;
   uint64_t solves_late_before_ = 0;
-  uint64_t prepared_before_ = 0, prepared_taken_before_ = 0;
+  uint64_t prepared_before_ = 0, prepared_taken_before_ = 0, warms_before_ = 0;
   uint64_t invalid_before_ = 0;
   uint64_t decoder_invalid_ = 0;
   RateLimiter log_limiter_;

@@ -859,6 +859,36 @@ class SessionImpl final : public Session {
     }
   }
 
+  void Warm() override {
+    FitAheadIfDue();  // due before the next change of state in any case
+    const int64_t t = emitted_;
+    if (t >= pushed_ || opt_.method != SessionMethod::kLocal) return;
+    // What the emission changes, kept to be put back: the tracks, the refit
+    // budget, the counters and the slot it fills. While warming_ it fits
+    // nothing: FitLocal returns a copy of a prepared fit that the emission
+    // would take now, else a failed fit, and leaves the prepared fits as
+    // they are. The caches it fills (a slot's alignment, a track's bridge
+    // ends) are functions of what they are keyed on.
+    warm_tracks_ = tracks_;
+    warm_waiting_ = refit_waiting_;
+    warm_grants_ = grants_;
+    warm_slot_ = At(t);
+    const SessionCounters counters = counters_;
+    warming_ = true;
+    warm_out_.clear();
+    Emit(&warm_out_);
+    warming_ = false;
+    --emitted_;
+    ahead_due_frame_ = -1;
+    ahead_due_fits_ = 0;
+    std::swap(tracks_, warm_tracks_);
+    std::swap(refit_waiting_, warm_waiting_);
+    std::swap(grants_, warm_grants_);
+    std::swap(At(t), warm_slot_);
+    counters_ = counters;
+    ++counters_.warms;
+  }
+
   void Flush(std::vector<RepairedFrame>* ready) override {
     while (emitted_ < pushed_) Emit(ready);
     Trim();
@@ -1346,12 +1376,14 @@ class SessionImpl final : public Session {
         for (int64_t s = p.reads.next; s < reads.end && same; s = reads.After(s, t))
           same = !AllObserved(ScanColumn(s), fit_mask_);
       }
+      if (warming_) return same ? p.model : LocalModel();
       LocalModel lm = std::move(p.model);
       prepared_.erase(prepared_.begin() + static_cast<std::ptrdiff_t>(i));
       if (!same) break;
       ++counters_.prepared_fits_taken;
       return lm;
     }
+    if (warming_) return LocalModel();  // Warm fits nothing: as if the fit failed
     return FitLocalOn(m, neighbours, t, &reads);
   }
 
@@ -2459,6 +2491,14 @@ class SessionImpl final : public Session {
   int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
   int ahead_due_fits_ = 0;        // ... and the fits that frame made
   std::vector<int> prepare_waiting_;
+  // Warm's copies of what the dry emission changes, and its output; kept
+  // between calls for their allocations.
+  bool warming_ = false;
+  std::vector<Track> warm_tracks_;
+  std::vector<int> warm_waiting_;
+  RefitGrants warm_grants_;
+  Slot warm_slot_;
+  std::vector<RepairedFrame> warm_out_;
   RefitGrants prepare_grants_;
   std::vector<uint8_t> prepare_usable_;
   SessionCounters counters_;

@@ -306,6 +306,7 @@ struct SessionCounters {
   uint64_t causal_gap_fits = 0;   // ... of them for a young predicted gap, on the frames before it (causal_gap_fit_frames)
   uint64_t prepared_fits = 0;       // fits Prepare made for the next frame to emit ...
   uint64_t prepared_fits_taken = 0; // ... and those its emission took instead of fitting
+  uint64_t warms = 0;               // dry runs of the next emission (Warm)
   uint64_t refits_waited = 0;     // marker-frames whose refit waited for the refit budget (max_refits_per_frame)
   uint64_t longest_refit_wait = 0;  // the most frames in a row one marker's refit waited
   uint64_t solves_prepared = 0;
@@ -351,6 +352,15 @@ class Session {
   // what it saves, plus the fits dropped (SessionCounters::prepared_fits,
   // prepared_fits_taken). Nothing to do at lookahead 0.
   virtual void Prepare() {}
+  // Optional, between frames, shortly before the next one is due: runs the
+  // next emission as far as it can be run now (the frames pushed so far, no
+  // local fit) and throws its result away, so that the frame which triggers
+  // it finds the emission's code, branch history and data in this core's
+  // caches. At the capture rate a frame otherwise finds them cold: the
+  // 8 ms between frames is time enough for other work on the core to evict
+  // them. Changes nothing the session publishes, to the bit, and no counter
+  // but `warms`. Nothing to do at lookahead 0 or with the global method.
+  virtual void Warm() {}
   // End of stream: publishes every held frame (their lookahead is what exists).
   virtual void Flush(std::vector<RepairedFrame>* ready) = 0;
   // Forgets everything (models, window, pending frames are dropped: the caller

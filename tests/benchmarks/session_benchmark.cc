@@ -10,10 +10,10 @@
 // The counters are quantiles over every frame of every iteration:
 //   p50_us, p99_us, p999_us, max_us  per-frame work
 //   frames_per_s                     frames / (sum of per-frame work, Prepare's
-//                                    included): the rate one core sustains
+//                                    and Warm's included): the rate one core sustains
 //                                    through the engine
-// The reported Time is the per-frame work of one whole replay (Prepare's
-// included).
+// The reported Time is the per-frame work of one whole replay (Prepare's and
+// Warm's included).
 //
 // "prepare" argument (BM_RecordingReplay, BM_RecordingReplayPaced): 1 calls
 // Session::Prepare after each frame, outside the timed region, as mendd does
@@ -22,6 +22,10 @@
 // wait for them (the output is the same to the bit). p50_us .. max_us are
 // then the frame's own work, what delays its publication; work_p99_us is the
 // p99 of that plus the Prepare after it, prepare_p99_us Prepare's alone.
+// 2 (BM_RecordingReplayPaced only) also calls Session::Warm kWarmLeadUs
+// before each frame is due, timed apart (warm_p99_us), and sleeps until the
+// frame: as mendd does with --warm-lead-us (the default), so the frame finds
+// its emission's code and data in the caches.
 //
 // Where the window solve runs ("solves" argument):
 //   0  inline on the session thread between frames, outside the timed region
@@ -158,8 +162,12 @@ double Quantile(std::vector<double>* v, double q) {
 
 // Replays `motion` through a fresh session once per iteration; see the file
 // comment for what is timed and reported.
+// How long before a frame is due BM_RecordingReplayPaced's prepare:2 warms
+// the session (mendd's default --warm-lead-us).
+constexpr int kWarmLeadUs = 500;
+
 void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptions& options,
-               bool background, bool paced = false, bool prepare = false) {
+               bool background, bool paced = false, int prepare = 0) {
   StreamInfo info{"bench", "", motion.labels, motion.rate_hz, motion.skeleton};
   auto session = Session::Create(info, options);
   if (!session.ok()) {
@@ -169,7 +177,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   std::vector<Frame> frames;
   frames.reserve(static_cast<size_t>(motion.frame_count()));
   for (int f = 0; f < motion.frame_count(); ++f) frames.push_back(motion.FrameAt(f));
-  std::vector<double> per_frame_us, prepare_us, work_us;
+  std::vector<double> per_frame_us, prepare_us, work_us, warm_us;
   per_frame_us.reserve(frames.size() * 4);
   if (prepare) {
     prepare_us.reserve(frames.size() * 4);
@@ -191,9 +199,18 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     const Clock::time_point replay_start = Clock::now();
     size_t index = 0;
     for (const Frame& frame : frames) {
-      if (paced)  // untimed: the frame's time in the recording, as a capture system sends it
-        std::this_thread::sleep_until(replay_start + std::chrono::duration_cast<Clock::duration>(
-                                                          std::chrono::duration<double>(double(index) / motion.rate_hz)));
+      if (paced) {  // untimed: the frame's time in the recording, as a capture system sends it
+        const Clock::time_point due = replay_start + std::chrono::duration_cast<Clock::duration>(
+                                                         std::chrono::duration<double>(double(index) / motion.rate_hz));
+        if (prepare == 2 && index > 0) {
+          std::this_thread::sleep_until(due - std::chrono::microseconds(kWarmLeadUs));
+          const Clock::time_point w0 = Clock::now();
+          (*session)->Warm();
+          warm_us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - w0).count());
+          replay_us += warm_us.back();
+        }
+        std::this_thread::sleep_until(due);
+      }
       ++index;
       out.clear();
       if (background && in_flight && frame.sequence >= adopt_at) {  // untimed wait, see file comment
@@ -270,10 +287,12 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   double total = 0.0;
   for (double us : per_frame_us) total += us;
   for (double us : prepare_us) total += us;
+  for (double us : warm_us) total += us;
   if (prepare) {
     state.counters["prepare_p99_us"] = Quantile(&prepare_us, 0.99);
     state.counters["work_p99_us"] = Quantile(&work_us, 0.99);
   }
+  if (!warm_us.empty()) state.counters["warm_p99_us"] = Quantile(&warm_us, 0.99);
   state.counters["frames_per_s"] = total > 0 ? 1e6 * static_cast<double>(per_frame_us.size()) / total : 0.0;
   state.counters["p50_us"] = Quantile(&per_frame_us, 0.50);
   state.counters["p99_us"] = Quantile(&per_frame_us, 0.99);
@@ -342,7 +361,7 @@ void RecordingReplay(benchmark::State& state, bool paced) {
   o.lookahead_frames = static_cast<int>(state.range(2));
   state.SetLabel(std::string(OcclusionProtocolName(protocol)) + ", " +
                  std::to_string(cut.marker_count()) + " markers, " + std::to_string(cut.frame_count()) + " frames");
-  RunReplay(state, cut, o, state.range(3) != 0, paced, state.range(4) != 0);
+  RunReplay(state, cut, o, state.range(3) != 0, paced, static_cast<int>(state.range(4)));
 }
 
 void BM_RecordingReplay(benchmark::State& state) { RecordingReplay(state, false); }
@@ -364,7 +383,7 @@ BENCHMARK(BM_RecordingReplay)
 void BM_RecordingReplayPaced(benchmark::State& state) { RecordingReplay(state, true); }
 BENCHMARK(BM_RecordingReplayPaced)
     ->ArgNames({"protocol", "window", "lookahead", "solves", "prepare"})
-    ->ArgsProduct({{0, 1, 2, 4}, {240}, {30}, {0, 1}, {0, 1}})
+    ->ArgsProduct({{0, 1, 2, 4}, {240}, {30}, {0, 1}, {0, 1, 2}})
     ->Iterations(1)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);

@@ -148,20 +148,23 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
 
 // Session::Prepare between frames (as mendd calls it once a frame is out)
 // makes the next frame's local fits ahead; that frame takes those the frames
-// pushed meanwhile did not change and fits the others itself. So every
-// published value, state, error estimate and flag is the same to the bit as
-// without it, at the 2 s window of the benchmarks and mendd's 10 s, on every
-// protocol, with window solves adopted (which can rank other neighbours
-// between Prepare and the frame), and most fits of `long` and `burst` are
-// taken. At lookahead 0 the next frame is not there yet: nothing prepared.
-TEST(SessionOnRecording, PreparedFitsLeaveEveryOutputBitForBit) {
+// pushed meanwhile did not change and fits the others itself. Session::Warm
+// (as mendd calls it shortly before the next frame is due) runs the next
+// emission dry and puts back everything it changed. So every published value,
+// state, error estimate and flag is the same to the bit as without them, with
+// Prepare, Warm or both, at the 2 s window of the benchmarks and mendd's 10 s,
+// on every protocol, with window solves adopted (which can rank other
+// neighbours between Prepare and the frame), and so are the counters (but
+// `warms`); most fits of `long` and `burst` are taken. At lookahead 0 the next
+// frame is not there yet: nothing prepared or warmed.
+TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
   Motion truth;
   ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
   struct Run {
     std::vector<RepairedFrame> frames;
     SessionCounters counters;
   };
-  const auto replay = [](const Motion& cut, const SessionOptions& o, bool prepare, Run* run) {
+  const auto replay = [](const Motion& cut, const SessionOptions& o, bool prepare, bool warm, Run* run) {
     auto session = Session::Create(StreamInfo{"prepare", "", cut.labels, cut.rate_hz, cut.skeleton}, o);
     ASSERT_TRUE(session.ok()) << session.status().ToString();
     std::vector<RepairedFrame> out;
@@ -174,11 +177,37 @@ TEST(SessionOnRecording, PreparedFitsLeaveEveryOutputBitForBit) {
         (*session)->AdoptWindowSolve(std::move(job));
       }
       if (prepare) (*session)->Prepare();
+      if (warm) (*session)->Warm();
     }
     out.clear();
     (*session)->Flush(&out);
     for (RepairedFrame& r : out) run->frames.push_back(std::move(r));
     run->counters = (*session)->counters();
+  };
+  const auto same_frames = [](const Run& x, const Run& y) {
+    if (x.frames.size() != y.frames.size()) return -1;
+    int differ = 0;
+    for (size_t i = 0; i < x.frames.size(); ++i) {
+      const RepairedFrame& a = x.frames[i];
+      const RepairedFrame& b = y.frames[i];
+      const bool same = a.input.sequence == b.input.sequence && a.state == b.state &&
+                        a.deadline_missed == b.deadline_missed &&
+                        a.position_mm.size() == b.position_mm.size() && a.error_mm.size() == b.error_mm.size() &&
+                        std::equal(a.position_mm.data(), a.position_mm.data() + a.position_mm.size(),
+                                   b.position_mm.data()) &&
+                        std::equal(a.error_mm.data(), a.error_mm.data() + a.error_mm.size(), b.error_mm.data());
+      differ += same ? 0 : 1;
+    }
+    return differ;
+  };
+  // Every counter but `warms`, as one tuple.
+  const auto counts = [](const SessionCounters& c) {
+    return std::vector<uint64_t>{c.frames_in, c.frames_out, c.marker_observed, c.marker_filled,
+                                 c.marker_predicted, c.marker_unrecoverable, c.invalid_values, c.local_fills,
+                                 c.global_fills, c.hold_fills, c.rejected_fills, c.local_fits, c.quick_fits,
+                                 c.fits_ahead, c.short_gap_fits, c.causal_gap_fits, c.prepared_fits,
+                                 c.prepared_fits_taken, c.refits_waited, c.longest_refit_wait,
+                                 c.solves_prepared, c.solves_adopted, c.solves_late};
   };
   for (int window : {240, 1200}) {
     for (int lookahead : {30, 0}) {
@@ -190,34 +219,33 @@ TEST(SessionOnRecording, PreparedFitsLeaveEveryOutputBitForBit) {
         SessionOptions o;
         o.window_frames = window;
         o.lookahead_frames = lookahead;
-        Run plain, prepared;
-        ASSERT_NO_FATAL_FAILURE(replay(cut, o, false, &plain));
-        ASSERT_NO_FATAL_FAILURE(replay(cut, o, true, &prepared));
-        ASSERT_EQ(plain.frames.size(), prepared.frames.size()) << name;
-        int differ = 0;
-        for (size_t i = 0; i < plain.frames.size(); ++i) {
-          const RepairedFrame& a = plain.frames[i];
-          const RepairedFrame& b = prepared.frames[i];
-          const bool same = a.input.sequence == b.input.sequence && a.state == b.state &&
-                            a.deadline_missed == b.deadline_missed &&
-                            a.position_mm.size() == b.position_mm.size() && a.error_mm.size() == b.error_mm.size() &&
-                            std::equal(a.position_mm.data(), a.position_mm.data() + a.position_mm.size(),
-                                       b.position_mm.data()) &&
-                            std::equal(a.error_mm.data(), a.error_mm.data() + a.error_mm.size(), b.error_mm.data());
-          differ += same ? 0 : 1;
-        }
-        EXPECT_EQ(differ, 0) << name;
+        Run plain, prepared, warmed, both;
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, false, false, &plain));
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, true, false, &prepared));
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, false, true, &warmed));
+        ASSERT_NO_FATAL_FAILURE(replay(cut, o, true, true, &both));
+        EXPECT_EQ(same_frames(plain, prepared), 0) << name << ", prepared";
+        EXPECT_EQ(same_frames(plain, warmed), 0) << name << ", warmed";
+        EXPECT_EQ(same_frames(plain, both), 0) << name << ", prepared and warmed";
+        EXPECT_EQ(counts(warmed.counters), counts(plain.counters)) << name;
+        EXPECT_EQ(counts(both.counters), counts(prepared.counters)) << name;
         const SessionCounters& p = prepared.counters;
         EXPECT_EQ(p.local_fits, plain.counters.local_fits) << name;
         EXPECT_EQ(p.quick_fits, plain.counters.quick_fits) << name;
         EXPECT_EQ(plain.counters.prepared_fits, 0u) << name;
+        EXPECT_EQ(plain.counters.warms, 0u) << name;
         EXPECT_LE(p.prepared_fits_taken, p.prepared_fits) << name;
         if (lookahead == 0) {
           EXPECT_EQ(p.prepared_fits, 0u) << name;
-        } else if (protocol == streaming::OcclusionProtocol::kLong || protocol == streaming::OcclusionProtocol::kBurst) {
-          EXPECT_GT(p.prepared_fits_taken, p.local_fits / 2) << name;
+          EXPECT_EQ(both.counters.warms, 0u) << name;
         } else {
-          EXPECT_GT(p.prepared_fits_taken, 0u) << name;
+          // Every frame but the first L + 1 and the last (no frame follows it).
+          EXPECT_GE(both.counters.warms, static_cast<uint64_t>(cut.frame_count() - lookahead - 2)) << name;
+          if (protocol == streaming::OcclusionProtocol::kLong || protocol == streaming::OcclusionProtocol::kBurst) {
+            EXPECT_GT(p.prepared_fits_taken, p.local_fits / 2) << name;
+          } else {
+            EXPECT_GT(p.prepared_fits_taken, 0u) << name;
+          }
         }
       }
     }

@@ -362,8 +362,11 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
                        << " solves; log: " << daemon->Log();
   EXPECT_GT((!mask->array()).count(), 0);
   // mendd made fits between frames (--prepare-fits, the default) and its
-  // frames took them; mend fill did not, and the outputs are equal.
+  // frames took them, and ran emissions dry before frames were due
+  // (--warm-lead-us, the default); mend fill did neither, and the outputs
+  // are equal.
   EXPECT_GT(stats.prepared_fits_taken(), 0u) << stats.prepared_fits();
+  EXPECT_GT(stats.warms(), 0u);
 }
 
 // `mend eval --via` scores what a running mendd publishes: with the same

@@ -46,6 +46,8 @@ TEST(DaemonConfig, BadValuesNameTheSetting) {
                                          {{"--memory-wait-ms", "-1"}, "memory-wait-ms"},
                                          {{"--inline-frames", "2"}, "inline-frames"},
                                          {{"--prepare-fits", "2"}, "prepare-fits"},
+                                         {{"--warm-lead-us", "-1"}, "warm-lead-us"},
+                                         {{"--warm-lead-us", "100001"}, "warm-lead-us"},
                                          {{"--memory-wait-ms", "60001"}, "memory-wait-ms"},
                                          {{"--max-message-bytes", "10"}, "max-message-bytes"},
                                          {{"--max-memory-mb", "-1"}, "max-memory-mb"},

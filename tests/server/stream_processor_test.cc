@@ -46,7 +46,9 @@ class RecordingSink : public StreamSink {
     ++more_queued_asked;
     return false;
   }
+  void WarmDueAt(int64_t steady_ns) override { warm_due.push_back(steady_ns); }
   mutable int more_queued_asked = 0;  // MoreQueued calls (the processor asks before Prepare)
+  std::vector<int64_t> warm_due;      // every WarmDueAt, in order
   std::vector<uint64_t> queue_shares;                 // every SetQueueShareBytes, in order
   bool defer_solves = false;                          // run later, by hand
   std::vector<std::shared_ptr<SolveTicket>> deferred;
@@ -728,7 +730,9 @@ TEST(StreamProcessor, SolveOfAReplacedSessionIsDiscarded) {
 // The daemon's way (solves back in time, adopted on arrival) and the strict
 // way (wait for a late solve) both give exactly FillByStreaming's output, and
 // so they do with the next frame's fits prepared between frames (prepare_fits;
-// FillByStreaming does not prepare).
+// FillByStreaming does not prepare) and with the next emission run dry before
+// each frame (warm_lead_ns; OnWarm when the sink was asked to, as mendd's
+// ingest thread does).
 TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
   streaming::Motion motion;
   motion.rate_hz = kRate;
@@ -749,11 +753,12 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
   auto offline = streaming::FillByStreaming(motion, *options);
   ASSERT_TRUE(offline.ok());
 
-  for (int run = 0; run < 4; ++run) {
+  for (int run = 0; run < 6; ++run) {
     const bool wait = run % 2 == 1;
     StreamProcessorOptions po = Options(50.0);
     po.wait_for_late_solves = wait;
     po.prepare_fits = run >= 2;  // Session::Prepare between frames changes no output
+    po.warm_lead_ns = run >= 4 ? 1'000'000 : 0;  // nor does Session::Warm before a frame
     Fixture fx(po);
     fx.sink.defer_solves = true;
     fx.processor.OnDescription(Description(1), 0);
@@ -762,7 +767,14 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
       IngestedFrame in;
       in.epoch = 1;
       in.frame = motion.FrameAt(f);
-      fx.processor.OnFrame(std::move(in), 0);
+      const int64_t arrived_ns = int64_t{f} * 10'000'000;  // 100 Hz
+      fx.processor.OnFrame(std::move(in), arrived_ns);
+      if (po.warm_lead_ns > 0) {
+        // A warm is asked for the next frame's due time less the lead.
+        ASSERT_FALSE(fx.sink.warm_due.empty());
+        ASSERT_EQ(fx.sink.warm_due.back(), arrived_ns + 10'000'000 - po.warm_lead_ns) << f;
+        fx.processor.OnWarm(fx.sink.warm_due.back());
+      }
       for (auto& t : fx.sink.deferred) {
         if (wait) {
           // Run elsewhere; its completion never reaches the queue, so only
@@ -796,6 +808,12 @@ TEST(StreamProcessor, SolvesBackInTimeOrAwaitedGiveTheOfflineFill) {
     }
     EXPECT_GT(fx.metrics->Snapshot().solves, 0u);
     EXPECT_EQ(fx.metrics->Snapshot().solves_late, 0u);
+    if (po.warm_lead_ns > 0) {
+      EXPECT_GE(fx.metrics->Snapshot().warms, static_cast<uint64_t>(frames - 10));
+    } else {
+      EXPECT_TRUE(fx.sink.warm_due.empty());
+      EXPECT_EQ(fx.metrics->Snapshot().warms, 0u);
+    }
   }
 }
 
