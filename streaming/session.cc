@@ -2647,6 +2647,11 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // of the refit queue and grants.
   const double prepared = std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1;
   bytes += prepared * (sizeof(LocalModel) + 96 + 2 * (4 * k + heap)) + 6 * m + 3 * heap;
+  // Warm's copies of the tracks, of the slot it fills (with its input), of
+  // the refit queue and grants, and its scratch output (one frame).
+  bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
+  bytes += slot + 24 * m + 8 * m + 2 * heap + 6 * m + 3 * heap;
+  bytes += sizeof(RepairedFrame) + 24 * m + m + 8 * m + 24 * m + m + 4 * m + 6 * heap;
   return WithAllocatorSlack(bytes);
 }
 

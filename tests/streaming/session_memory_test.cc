@@ -89,7 +89,8 @@ double Run(const Case& c) {
       job->Run();
       session.AdoptWindowSolve(std::move(job));
     }
-    session.Prepare();  // as mendd does between frames
+    session.Prepare();  // as mendd does between frames ...
+    session.Warm();     // ... and before the next one
   }
   return PeakRssBytes() - before;
 }
