@@ -864,10 +864,10 @@ class SessionImpl final : public Session {
     const int64_t t = emitted_;
     if (t >= pushed_ || opt_.method != SessionMethod::kLocal) return;
     // What the emission changes, kept to be put back: the tracks, the refit
-    // budget, the counters and the slot it fills. While warming_ it fits
-    // nothing: FitLocal returns a copy of a prepared fit that the emission
-    // would take now, else a failed fit, and leaves the prepared fits as
-    // they are. The caches it fills (a slot's alignment, a track's bridge
+    // budget, the counters and the slot it fills. While warming_ FitLocal
+    // makes one fit and throws it away, and returns a copy of a prepared fit
+    // that the emission would take now, else a failed fit, leaving the
+    // prepared fits as they are. The caches it fills (a slot's alignment, a track's bridge
     // ends) are functions of what they are keyed on.
     warm_tracks_ = tracks_;
     warm_waiting_ = refit_waiting_;
@@ -875,6 +875,7 @@ class SessionImpl final : public Session {
     warm_slot_ = At(t);
     const SessionCounters counters = counters_;
     warming_ = true;
+    warm_fitted_ = false;
     warm_out_.clear();
     Emit(&warm_out_);
     warming_ = false;
@@ -1367,6 +1368,14 @@ class SessionImpl final : public Session {
   // frames (then it is the same model to the bit).
   LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
     FitReads reads = ReadsOf(t, span);
+    if (warming_ && !warm_fitted_) {
+      // One fit per dry run, thrown away: the fits the frame makes (those
+      // the frame pushed meanwhile made Prepare's useless) find the fit's
+      // code and the window's columns warm.
+      warm_fitted_ = true;
+      FitReads thrown = reads;
+      (void)FitLocalOn(m, neighbours, t, &thrown);
+    }
     for (size_t i = 0; i < prepared_.size(); ++i) {
       PreparedFit& p = prepared_[i];
       if (p.marker != m || p.t != t || p.span != span || p.neighbours != neighbours) continue;
@@ -1383,7 +1392,7 @@ class SessionImpl final : public Session {
       ++counters_.prepared_fits_taken;
       return lm;
     }
-    if (warming_) return LocalModel();  // Warm fits nothing: as if the fit failed
+    if (warming_) return LocalModel();  // as if the fit failed
     return FitLocalOn(m, neighbours, t, &reads);
   }
 
@@ -2494,6 +2503,7 @@ class SessionImpl final : public Session {
   // Warm's copies of what the dry emission changes, and its output; kept
   // between calls for their allocations.
   bool warming_ = false;
+  bool warm_fitted_ = false;  // Warm has made its one fit (FitLocal)
   std::vector<Track> warm_tracks_;
   std::vector<int> warm_waiting_;
   RefitGrants warm_grants_;
