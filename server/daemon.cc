@@ -603,6 +603,16 @@ int64_t Daemon::RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading) 
     }
   }
   for (const auto& e : due) {
+    // Messages first: a warm would hold them up (another stream's frame
+    // among them). The warms left stay due, and run once the messages are
+    // handled, unless their own frames were among them.
+    bool readable = false;
+    try {
+      readable = (ingest_.get(zmq::sockopt::events) & ZMQ_POLLIN) != 0;
+    } catch (const zmq::error_t&) {
+      return 0;  // the socket is closing: the loop sees it
+    }
+    if (readable) return now;
     // Not if a frame came meanwhile (it cleared or moved the time).
     int64_t at = e->warm_due_ns.load(std::memory_order_relaxed);
     if (at == 0 || at - kWarmResolutionNs > now ||

@@ -49,7 +49,8 @@
 // queued or running, claims the stream's queue as for a frame and runs the
 // next emission dry (StreamProcessor::OnWarm, streaming::Session::Warm), so
 // the frame it is about to run finds its code and data in this core's caches.
-// A frame that came first cancels its warm.
+// A frame that came first cancels its warm; a message waiting on the socket
+// goes before any warm (a frame that arrives while one runs waits for it).
 //
 // Shutdown (signal or RequestStop): the ingest thread reads what is already
 // queued and stops; queued window solves finish; every stream is drained
@@ -124,7 +125,8 @@ class Daemon {
   void IngestLoop();
   // Runs, on the calling ingest thread (the token holder), the warms that are
   // due within the wait's resolution of streams with nothing queued or
-  // running (see "Warming" above); returns the earliest warm still to come,
+  // running (see "Warming" above), none while a message waits on the socket;
+  // returns the earliest warm still to come (now, if messages came first),
   // 0 for none. *token, *leading: as for HandleIngest.
   int64_t RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading);
   void StartIngestThread();
