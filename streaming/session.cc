@@ -867,8 +867,9 @@ class SessionImpl final : public Session {
     // budget, the counters and the slot it fills. While warming_ FitLocal
     // makes one fit and throws it away, and returns a copy of a prepared fit
     // that the emission would take now, else a failed fit, leaving the
-    // prepared fits as they are. The caches it fills (a slot's alignment, a track's bridge
-    // ends) are functions of what they are keyed on.
+    // prepared fits as they are. The caches it fills (a slot's alignment, a
+    // track's bridge ends) are functions of what they are keyed on. If it
+    // throws, the caller drops the session (mendd: SessionFailed).
     warm_tracks_ = tracks_;
     warm_waiting_ = refit_waiting_;
     warm_grants_ = grants_;

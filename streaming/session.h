@@ -354,10 +354,10 @@ class Session {
   virtual void Prepare() {}
   // Optional, between frames, shortly before the next one is due: runs the
   // next emission as far as it can be run now (the frames pushed so far; of
-  // its local fits one is made and thrown away, the others are taken from
-  // Prepare's or fail) and throws its result away, so that the frame which triggers
-  // it finds the emission's code, branch history and data in this core's
-  // caches. At the capture rate a frame otherwise finds them cold: the
+  // its local fits one is made and thrown away, the others are copied from
+  // Prepare's or fail) and throws its result away, so that the frame which
+  // triggers it finds the emission's code, branch history and data in this
+  // core's caches. At the capture rate a frame otherwise finds them cold: the
   // 8 ms between frames is time enough for other work on the core to evict
   // them. Changes nothing the session publishes, to the bit, and no counter
   // but `warms`. Nothing to do at lookahead 0 or with the global method.

@@ -160,12 +160,12 @@ double Quantile(std::vector<double>* v, double q) {
   return (*v)[k];
 }
 
-// Replays `motion` through a fresh session once per iteration; see the file
-// comment for what is timed and reported.
 // How long before a frame is due BM_RecordingReplayPaced's prepare:2 warms
 // the session (mendd's default --warm-lead-us).
 constexpr int kWarmLeadUs = 500;
 
+// Replays `motion` through a fresh session once per iteration; see the file
+// comment for what is timed and reported.
 void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptions& options,
                bool background, bool paced = false, int prepare = 0) {
   StreamInfo info{"bench", "", motion.labels, motion.rate_hz, motion.skeleton};
