@@ -306,7 +306,17 @@ TEST_F(DaemonTest, MemoryBudgetRefusesAStreamThatDoesNotFitAndTheOthersGoOn) {
   EXPECT_EQ(described.count("big"), 0u);
 
   // big's frames are counted against it (it has no epoch), walk holds its share.
+  // The publisher counts a frame once its send returned, which can be after
+  // the subscriber got it: the status is read once it counts them all.
   auto status = control->Status("");
+  for (int i = 0; i < 250 && status.ok(); ++i) {
+    bool all_out = false;
+    for (const auto& st : status->streams())
+      all_out |= st.stream_id() == "walk" && st.frames_out() == uint64_t(kFrames);
+    if (all_out) break;
+    std::this_thread::sleep_for(20ms);
+    status = control->Status("");
+  }
   ASSERT_TRUE(status.ok()) << status.status().ToString();
   EXPECT_EQ(status->memory_budget_bytes(), uint64_t{16} << 20);
   EXPECT_EQ(status->memory_reserved_bytes(), small);
