@@ -145,29 +145,33 @@ struct Daemon::StreamEntry : StreamSink, std::enable_shared_from_this<StreamEntr
   // that returned true; then hands the queue back.
   template <typename F>
   void RunClaimed(F& fn) {
-    struct Release {  // however fn ends
-      SerialQueue* q;
-      ~Release() { q->Release(); }
-    } release{serial.get()};
-    Run(fn);
+    ReleaseAfter([&] { Run(fn); });
   }
   // processor->OnWarm on the calling thread, after a serial->TryClaim() that
   // returned true; then hands the queue back. Not a message: `taken` stays.
   void WarmClaimed() {
+    ReleaseAfter([&] { Busy([&] { processor->OnWarm(SteadyNowNs()); }); });
+  }
+  template <typename F>
+  void Run(F& fn) {
+    Busy([&] { fn(*processor); });
+    taken.fetch_add(1, std::memory_order_relaxed);
+  }
+  // Runs `g()`, then hands the claimed queue back however g ends.
+  template <typename G>
+  void ReleaseAfter(G&& g) {
     struct Release {
       SerialQueue* q;
       ~Release() { q->Release(); }
     } release{serial.get()};
-    busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
-    processor->OnWarm(SteadyNowNs());
-    busy_since_ns.store(0, std::memory_order_relaxed);
+    g();
   }
-  template <typename F>
-  void Run(F& fn) {
+  // Runs `g()` with busy_since_ns telling the watch since when.
+  template <typename G>
+  void Busy(G&& g) {
     busy_since_ns.store(SteadyNowNs(), std::memory_order_relaxed);
-    fn(*processor);
+    g();
     busy_since_ns.store(0, std::memory_order_relaxed);
-    taken.fetch_add(1, std::memory_order_relaxed);
   }
 
   Daemon* daemon;
@@ -585,6 +589,19 @@ void Daemon::IngestLoop() {
   }
 }
 
+template <typename G>
+bool Daemon::RunOffSocket(std::unique_lock<std::mutex>* token, bool* leading, G&& run) {
+  ingest_free_since_ns_.store(SteadyNowNs(), std::memory_order_relaxed);
+  token->unlock();
+  run();
+  if (!token->try_lock()) {
+    *leading = false;  // taken over meanwhile
+    return false;
+  }
+  ingest_free_since_ns_.store(0, std::memory_order_relaxed);
+  return true;
+}
+
 int64_t Daemon::RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading) {
   if (config_.warm_lead_us <= 0) return 0;
   int64_t next = 0;
@@ -620,14 +637,7 @@ int64_t Daemon::RunDueWarms(std::unique_lock<std::mutex>* token, bool* leading) 
       continue;
     if (!e->serial->TryClaim()) continue;  // something of it queued or running
     // As for a frame run here: the socket given up meanwhile.
-    ingest_free_since_ns_.store(SteadyNowNs(), std::memory_order_relaxed);
-    token->unlock();
-    e->WarmClaimed();
-    if (!token->try_lock()) {
-      *leading = false;  // taken over meanwhile
-      return 0;
-    }
-    ingest_free_since_ns_.store(0, std::memory_order_relaxed);
+    if (!RunOffSocket(token, leading, [&] { e->WarmClaimed(); })) return 0;
   }
   return next;
 }
@@ -684,15 +694,10 @@ void Daemon::HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder
     if (config_.inline_frames && entry->serial->TryClaim()) {
       // Nothing of the stream queued or running: run it here (see daemon.h,
       // "Who runs a frame"), the socket given up meanwhile.
-      ingest_free_since_ns_.store(SteadyNowNs(), std::memory_order_relaxed);
-      token->unlock();
-      entry->RunClaimed(task);
-      frames_run_by_ingest_.fetch_add(1, std::memory_order_relaxed);
-      if (token->try_lock()) {
-        ingest_free_since_ns_.store(0, std::memory_order_relaxed);
-      } else {
-        *leading = false;  // taken over meanwhile
-      }
+      RunOffSocket(token, leading, [&] {
+        entry->RunClaimed(task);
+        frames_run_by_ingest_.fetch_add(1, std::memory_order_relaxed);
+      });
       return;
     }
     if (!PostOrWait(*entry, bytes, std::move(task))) {

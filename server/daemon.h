@@ -135,6 +135,11 @@ class Daemon {
   void HandleIngest(zmq::message_t& message, proto::IngestDecoder* decoder, proto::Ingest& ingest,
                     std::unique_lock<std::mutex>* token, bool* leading);
   void ScheduleIngestWatch();
+  // Runs `run()` with the ingest socket given up meanwhile (*token unlocked;
+  // the watch counts the time: ingest_free_since_ns_), then takes it back;
+  // false, and *leading = false, if another ingest thread took it meanwhile.
+  template <typename G>
+  bool RunOffSocket(std::unique_lock<std::mutex>* token, bool* leading, G&& run);
   // Posts `task`, a message holding `bytes`, to the stream's queue, waiting
   // for room as DaemonConfig::overload_wait_ms says; false when the message
   // must be rejected.
