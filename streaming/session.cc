@@ -500,6 +500,22 @@ struct LocalModel {
   LocalNormalMatrix leverage_form;
 };
 
+// What a local fit solves (SessionImpl::FitLocalOn): the weighted normal
+// equations of its training frames and the rigid prior's sums, and what a
+// frame added to them later (the newest frame of the lookahead) is weighed
+// with: the neighbours' squared pairwise distances at the frame filled, their
+// 1 / (2 L), and the pose bandwidth h2.
+struct LocalFitSums {
+  LocalNormalMatrix g;
+  LocalNormalVector h;
+  double wsum = 0, yy = 0;
+  Eigen::Matrix3d a3;  // sum w [n2 - n1, n3 - n1, nu], the rigid prior's sums
+  Vector3d y_sum;
+  double h2 = 1;
+  std::vector<double> shape_now2, inv_2l;
+  bool ok = false;  // there were enough training frames to fit
+};
+
 // The design of the local model from its neighbours' points: pts[i] points
 // at neighbour i's 3 coordinates.
 bool LocalDesignOf(int k, const double* const* pts, LocalDesignMatrix* a, Vector3d* origin) {
@@ -1323,8 +1339,10 @@ class SessionImpl final : public Session {
   // The frames a fit reads (FitLocalOn): from `first`, every frame within
   // `near` of t and every stride-th one farther out, up to `end`; `next` is
   // the first frame at or after `end` it would read were `end` later.
+  // Frames from `end` to `later_end` (the newest frame, with a lookahead)
+  // are read after the others, and added to their sums (AddLaterFrames).
   struct FitReads {
-    int64_t first = 0, end = 0, near = 0, stride = 1, next = 0;
+    int64_t first = 0, end = 0, near = 0, stride = 1, next = 0, later_end = 0;
     // The frame read after s.
     int64_t After(int64_t s, int64_t t) const {
       return s + (s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1));
@@ -1333,7 +1351,13 @@ class SessionImpl final : public Session {
   FitReads ReadsOf(int64_t t, int span) const {
     FitReads r;
     r.first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
-    r.end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
+    r.later_end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
+    // The newest frame of the lookahead (t + L) is not here when Prepare
+    // fits for t's emission, and its emission is what it triggers: it is
+    // added to the sums of the others afterwards (AddLaterFrames), weighed as
+    // they are, so the fit Prepare made serves with it (a gap's return, the
+    // frames after a short gap). At lookahead 0 there is no such frame.
+    r.end = std::min<int64_t>(r.later_end, t + std::max(1, opt_.lookahead_frames));
     // A long window (the daemon's default is 10 s) is read in full only
     // within training_frames / 2 frames of t, and at every stride-th
     // frame farther out, at most about training_frames frames there, so a
@@ -1357,7 +1381,7 @@ class SessionImpl final : public Session {
     p.span = span;
     p.neighbours = nb;
     p.reads = ReadsOf(t, span);
-    p.model = FitLocalOn(m, nb, t, &p.reads);
+    p.model = FitLocalOn(m, nb, t, &p.reads, &p.sums);
     ++counters_.prepared_fits;
     const bool valid = p.model.valid;
     prepared_.push_back(std::move(p));
@@ -1366,7 +1390,8 @@ class SessionImpl final : public Session {
 
   // FitLocalOn, or the model Prepare fitted for the same marker, neighbours,
   // frame and span when the frames pushed since add none of its training
-  // frames (then it is the same model to the bit).
+  // frames before ReadsOf's `end` (then, with the frames after it added as
+  // FitLocalOn adds them, it is the same model to the bit).
   LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
     FitReads reads = ReadsOf(t, span);
     if (warming_ && !warm_fitted_) {
@@ -1375,7 +1400,7 @@ class SessionImpl final : public Session {
       // code and the window's columns warm.
       warm_fitted_ = true;
       FitReads thrown = reads;
-      (void)FitLocalOn(m, neighbours, t, &thrown);
+      (void)FitLocalOn(m, neighbours, t, &thrown, &fit_sums_);
     }
     for (size_t i = 0; i < prepared_.size(); ++i) {
       PreparedFit& p = prepared_[i];
@@ -1383,30 +1408,111 @@ class SessionImpl final : public Session {
       bool same = p.reads.first == reads.first && p.reads.stride == reads.stride && p.reads.end <= reads.end;
       if (same) {
         MaskOf(neighbours, m, &fit_mask_);
-        for (int64_t s = p.reads.next; s < reads.end && same; s = reads.After(s, t))
-          same = !AllObserved(ScanColumn(s), fit_mask_);
+        int64_t s = p.reads.next;
+        for (; s < reads.end && same; s = reads.After(s, t)) same = !AllObserved(ScanColumn(s), fit_mask_);
+        reads.next = s;  // where the frames after `end` start
       }
-      if (warming_) return same ? p.model : LocalModel();
-      LocalModel lm = std::move(p.model);
+      if (warming_) {
+        if (!same) return LocalModel();
+        LocalModel copy = p.model;
+        return WithLaterFrames(m, neighbours, t, reads, p.sums, &copy);
+      }
+      if (!same) {
+        prepared_.erase(prepared_.begin() + static_cast<std::ptrdiff_t>(i));
+        break;
+      }
+      LocalModel lm = WithLaterFrames(m, neighbours, t, reads, p.sums, &p.model);
       prepared_.erase(prepared_.begin() + static_cast<std::ptrdiff_t>(i));
-      if (!same) break;
       ++counters_.prepared_fits_taken;
       return lm;
     }
     if (warming_) return LocalModel();  // as if the fit failed
-    return FitLocalOn(m, neighbours, t, &reads);
+    return FitLocalOn(m, neighbours, t, &reads, &fit_sums_);
+  }
+
+  // *base_model, fitted on `base`, or if any of the frames from reads.next
+  // to reads.later_end (FitReads::After's order) is a training frame, the
+  // fit of `base` with those frames added.
+  LocalModel WithLaterFrames(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads,
+                             const LocalFitSums& base, LocalModel* base_model) {
+    if (!base.ok || !HasLaterFrame(m, neighbours, t, reads)) return std::move(*base_model);
+    fit_later_ = base;
+    AddLaterFrames(m, neighbours, t, reads, &fit_later_);
+    return SolveLocalFit(neighbours, t, fit_later_);
+  }
+
+  bool HasLaterFrame(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads) {
+    MaskOf(neighbours, m, &fit_mask_);
+    for (int64_t s = reads.next; s < reads.later_end; s = reads.After(s, t))
+      if (AllObserved(ScanColumn(s), fit_mask_)) return true;
+    return false;
+  }
+
+  // Adds to *sums the training frames from reads.next to reads.later_end,
+  // each weighed as FitLocalOn weighs a frame (by its time from t and its
+  // pose against the bandwidth of the others).
+  void AddLaterFrames(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads,
+                      LocalFitSums* sums) {
+    const int k = static_cast<int>(neighbours.size());
+    const int params = k;
+    const int pairs = k * (k - 1) / 2;
+    MaskOf(neighbours, m, &fit_mask_);
+    for (int64_t s = reads.next; s < reads.later_end; s = reads.After(s, t)) {
+      const int c = ScanColumn(s);
+      if (!AllObserved(c, fit_mask_)) continue;
+      const auto point = [&](int marker) { return Vector3d(scan_pos_.col(marker).segment<3>(3 * c)); };
+      double d2 = 0;
+      for (int i = 0, q = 0; i < k; ++i) {
+        const Vector3d a = point(neighbours[i]);
+        for (int j = i + 1; j < k; ++j, ++q) {
+          const double ab2 = (a - point(neighbours[j])).squaredNorm();
+          const double d = (ab2 - sums->shape_now2[static_cast<size_t>(q)]) * sums->inv_2l[static_cast<size_t>(q)];
+          d2 += d * d;
+        }
+      }
+      d2 /= std::max(1, pairs);
+      const double dt = double(std::llabs(s - t));
+      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * d2 / sums->h2 : 0.0;
+      const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
+      const Vector3d n1 = point(neighbours[0]);
+      LocalDesignMatrix a(3, params);
+      for (int i = 1; i < k; ++i) a.col(i - 1) = point(neighbours[i]) - n1;
+      const double len = a.col(0).norm();
+      if (!(len > 1e-9)) continue;  // degenerate (n2 on n1): weight 0
+      a.col(params - 1) = a.col(0).cross(a.col(1)) / len;
+      const Vector3d y = point(m) - n1;
+      sums->g.noalias() += w * (a.transpose() * a);
+      sums->h.noalias() += w * (a.transpose() * y);
+      sums->yy += w * y.squaredNorm();
+      sums->wsum += w;
+      const int rigid[3] = {0, 1, params - 1};
+      for (int j = 0; j < 3; ++j) sums->a3.col(j) += w * a.col(rigid[j]);
+      sums->y_sum += w * y;
+    }
   }
 
   // Fits the local model of m on the frames *reads holds (ReadsOf(t, span):
   // the window, or with span > 0 the frames within `span` of t only, for a
   // quick fit or a short gap's; the caller marks which, LocalModel::quick),
-  // weighting frames near t. Sets reads->next (for FitLocal's check of a
-  // prepared fit).
-  LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, FitReads* reads) {
+  // weighting frames near t: their sums into *sums, then the model of those
+  // with the frames after reads->end added (WithLaterFrames). Sets
+  // reads->next (for FitLocal's check of a prepared fit).
+  LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, FitReads* reads, LocalFitSums* sums) {
     LocalModel lm;
     lm.neighbours = neighbours;
     reads->next = reads->first;
-    if (neighbours.size() < 3) return lm;
+    sums->ok = false;
+    if (!SumLocalFit(m, neighbours, t, reads, sums)) return lm;
+    if (!HasLaterFrame(m, neighbours, t, *reads)) return SolveLocalFit(neighbours, t, *sums);
+    fit_later_ = *sums;
+    AddLaterFrames(m, neighbours, t, *reads, &fit_later_);
+    return SolveLocalFit(neighbours, t, fit_later_);
+  }
+
+  // FitLocalOn's sums of the frames before reads->end; false when there are
+  // too few of them (or too many neighbours) to fit.
+  bool SumLocalFit(int m, const std::vector<int>& neighbours, int64_t t, FitReads* reads, LocalFitSums* sums) {
+    if (neighbours.size() < 3) return false;
     // The neighbours' shape at t (their pairwise distances), to weigh
     // training frames by pose similarity as well as by time: a marker across
     // a joint from its neighbours is best modelled from frames where the
@@ -1446,7 +1552,7 @@ class SessionImpl final : public Session {
     }
     reads->next = s;
     const Eigen::Index nc = static_cast<Eigen::Index>(frames.size());
-    if (nc < kMinTrainingFrames) return lm;
+    if (nc < kMinTrainingFrames) return false;
     // Their coordinates, gathered once into columns (coordinate x of the
     // i-th neighbour in column 3 i + x, the marker's own in 3 k + x; one row
     // per frame), so that the pose distances and the normal equations below
@@ -1488,12 +1594,12 @@ class SessionImpl final : public Session {
     std::vector<double>& sorted = fit_sorted_;
     sorted.assign(pose_d2.data(), pose_d2.data() + nc);
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 4, sorted.end());
-    const double h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
+    sums->h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
     std::vector<Candidate>& candidates = fit_candidates_;
     candidates.clear();
     for (Eigen::Index q = 0; q < nc; ++q) {
       const double dt = double(std::llabs(frames[static_cast<size_t>(q)] - t));
-      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / h2 : 0.0;
+      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / sums->h2 : 0.0;
       const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
       candidates.push_back({w, q});
     }
@@ -1511,12 +1617,15 @@ class SessionImpl final : public Session {
       train = &fit_train_;
     }
     const int params = k;  // (K-1) differences and the normal
-    if (params > kMaxLocalParams) return lm;
-    LocalNormalMatrix g(params, params);
-    LocalNormalVector h(params);
-    double wsum = 0, yy = 0;
-    Eigen::Matrix3d a3;  // sum w [n2 - n1, n3 - n1, nu], the rigid prior's sums
-    Vector3d y_sum;
+    if (params > kMaxLocalParams) return false;
+    LocalNormalMatrix& g = sums->g;
+    g.resize(params, params);
+    LocalNormalVector& h = sums->h;
+    h.resize(params);
+    double& wsum = sums->wsum;
+    double& yy = sums->yy;
+    Eigen::Matrix3d& a3 = sums->a3;
+    Vector3d& y_sum = sums->y_sum;
     {
       // The design, packed: column j of `pack` holds design column j (n_{j+2}
       // - n1 for j < K - 1, then the normal nu) and the last one y = m - n1,
@@ -1557,6 +1666,25 @@ class SessionImpl final : public Session {
         y_sum(x) = (sw * fit_pack_.col(params).segment(x * n, n).array()).sum();
       }
     }
+    sums->shape_now2 = shape_now2;
+    sums->inv_2l = inv_2l;
+    sums->ok = true;
+    return true;
+  }
+
+  // The local model of the fit whose sums are `sums` (SumLocalFit, and
+  // AddLaterFrames): the ridge towards the rigid model, the nested models.
+  LocalModel SolveLocalFit(const std::vector<int>& neighbours, int64_t t, const LocalFitSums& sums) const {
+    LocalModel lm;
+    lm.neighbours = neighbours;
+    const int k = static_cast<int>(neighbours.size());
+    const int params = k;
+    const LocalNormalMatrix& g = sums.g;
+    const LocalNormalVector& h = sums.h;
+    const double wsum = sums.wsum, yy = sums.yy;
+    const Eigen::Matrix3d& a3 = sums.a3;
+    const Vector3d& y_sum = sums.y_sum;
+    const VectorXd* now = &PositionsAt(t);
     if (!(wsum > 0)) return lm;
     const double ridge = opt_.ridge * g.trace() / params + wsum * opt_.ridge_noise_mm * opt_.ridge_noise_mm;
     LocalNormalMatrix gr = g;
@@ -2457,6 +2585,7 @@ class SessionImpl final : public Session {
     Eigen::Index index;  // its row in fit_soa_
   };
   std::vector<double> fit_shape_now2_, fit_inv_2l_, fit_sorted_;
+  LocalFitSums fit_sums_, fit_later_;
   std::vector<Candidate> fit_candidates_;
   std::vector<int64_t> fit_frames_;
   std::vector<int> fit_frame_cols_;
@@ -2496,6 +2625,7 @@ class SessionImpl final : public Session {
     std::vector<int> neighbours;
     FitReads reads;
     LocalModel model;
+    LocalFitSums sums;  // the model's (FitLocal adds the frames after reads.end)
   };
   std::vector<PreparedFit> prepared_;
   int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
@@ -2654,10 +2784,12 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // gap starts in the lookahead, and the global coefficients' factorisations.
   bytes += ring * (24 * (k + 1) + 80) + std::max(1, o.training_frames) * 24 * (k + 1) + (l + 1) * m * 16;
   if (global) bytes += 4 * (8 * rank * rank + 4 * m) + 4 * 24 * m;
-  // Prepare's fits (at most a frame's budget, and a fallback) and its copy
-  // of the refit queue and grants.
+  // Prepare's fits (at most a frame's budget, and a fallback) with their
+  // sums, its copy of the refit queue and grants, and the two sums a fit
+  // works in (FitLocal's, and with the later frames added).
   const double prepared = std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1;
-  bytes += prepared * (sizeof(LocalModel) + 96 + 2 * (4 * k + heap)) + 6 * m + 3 * heap;
+  const double sums = sizeof(LocalFitSums) + 2 * (4 * k * (k - 1) + heap);
+  bytes += prepared * (sizeof(LocalModel) + sums + 96 + 2 * (4 * k + heap)) + 6 * m + 3 * heap + 2 * sums;
   // Warm's copies of the tracks, of the slot it fills (with its input), of
   // the refit queue and grants, and its scratch output (one frame).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);

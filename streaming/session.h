@@ -346,9 +346,12 @@ class Session {
   // will make (and the fits ahead, for gaps later in the lookahead, that the
   // last emission scheduled), so that the frame which triggers that emission
   // (the next one pushed, with a lookahead) publishes sooner. The output is the same to
-  // the bit whether it is called or not: a prepared fit that the next frame
-  // would make differently (its training frames changed, a solve adopted
-  // meanwhile ranks other neighbours) is dropped and fitted again. Costs
+  // the bit whether it is called or not: the next frame, when it is one of a
+  // prepared fit's training frames (a marker back after its gap), is added to
+  // that fit's sums as a fit adds it without Prepare; a prepared fit that the
+  // next frame would make differently (the return it brings changes the
+  // gap's neighbours, a solve adopted meanwhile ranks other neighbours) is
+  // dropped and fitted again. Costs
   // what it saves, plus the fits dropped (SessionCounters::prepared_fits,
   // prepared_fits_taken). Nothing to do at lookahead 0.
   virtual void Prepare() {}

@@ -246,6 +246,17 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
           } else {
             EXPECT_GT(p.prepared_fits_taken, 0u) << name;
           }
+          // A fit the newest frame adds a training frame to (a marker back
+          // after its gap) is Prepare's with that frame added, not made again:
+          // the fits not taken are those planned otherwise once the newest
+          // frame is here (the return it brings changes the gap's
+          // neighbours). Before, flicker's taken 53% of its prepared fits,
+          // short's 34%, burst's 80% (window 240).
+          const double share = protocol == streaming::OcclusionProtocol::kShort  ? 0.6
+                               : protocol == streaming::OcclusionProtocol::kEdge ? 0.0
+                                                                                  : 0.95;
+          EXPECT_GE(static_cast<double>(p.prepared_fits_taken), share * static_cast<double>(p.prepared_fits))
+              << name << ": " << p.prepared_fits_taken << " of " << p.prepared_fits;
         }
       }
     }
