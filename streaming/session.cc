@@ -593,6 +593,63 @@ double WeightedResidualSquares(const LocalNormalVector& c, const LocalNormalMatr
   return std::max(0.0, yy - 2.0 * c.dot(h) + c.dot(g * c));
 }
 
+// The Cholesky factor L (lower) of a small symmetric positive definite
+// system (at most kMaxLocalParams unknowns), and the solves with its leading
+// blocks, written out: at these sizes Eigen's LDLT and its triangular solves
+// on dynamic blocks cost several times their arithmetic (callgrind, 85_02
+// `flicker`: a local model's solve took about 55,000 instructions).
+class SmallCholesky {
+ public:
+  // False if a is not positive definite (or not finite).
+  bool Factor(const LocalNormalMatrix& a) {
+    const int n = static_cast<int>(a.rows());
+    l_.setZero(n, n);
+    for (int j = 0; j < n; ++j) {
+      double d = a(j, j);
+      for (int k = 0; k < j; ++k) d -= l_(j, k) * l_(j, k);
+      if (!(d > 0) || !std::isfinite(d)) return false;
+      const double ljj = std::sqrt(d);
+      l_(j, j) = ljj;
+      for (int i = j + 1; i < n; ++i) {
+        double v = a(i, j);
+        for (int k = 0; k < j; ++k) v -= l_(i, k) * l_(j, k);
+        l_(i, j) = v / ljj;
+      }
+    }
+    return true;
+  }
+  // x := L_m^-1 x, L_m the leading m-by-m block of L (the factor of the
+  // system's leading m-by-m block).
+  void Forward(int m, double* x) const {
+    for (int i = 0; i < m; ++i) {
+      double v = x[i];
+      for (int k = 0; k < i; ++k) v -= l_(i, k) * x[k];
+      x[i] = v / l_(i, i);
+    }
+  }
+  // x := L_m^-T x.
+  void Backward(int m, double* x) const {
+    for (int i = m - 1; i >= 0; --i) {
+      double v = x[i];
+      for (int k = i + 1; k < m; ++k) v -= l_(k, i) * x[k];
+      x[i] = v / l_(i, i);
+    }
+  }
+
+ private:
+  LocalNormalMatrix l_;
+};
+
+// The local model's columns in the order that makes every nested model's
+// system a leading block (FuseNestedModels): n2 - n1, n3 - n1, the normal
+// nu, then n4 - n1, ...
+void NestedOrder(int params, int* order) {
+  order[0] = 0;
+  order[1] = 1;
+  order[2] = params - 1;
+  for (int i = 3; i < params; ++i) order[i] = i - 1;
+}
+
 // Nested model fusion (SessionOptions::nested_models). The local model on
 // all K neighbours and the models on its first K-1, ..., K-s+1 neighbours
 // (each with the normal term of the first three) are fused into one, by
@@ -600,59 +657,52 @@ double WeightedResidualSquares(const LocalNormalVector& c, const LocalNormalMatr
 // weighted training residual's mean square times its leverage there (at
 // least 1; LocalLeverage). Each nested model is the full one's normal
 // equations restricted to its columns, ridge and rigid prior included. With
-// the columns ordered (n2 - n1, n3 - n1, nu, n4 - n1, ...), every nested
-// system is a leading block of the full one, so one Cholesky factor serves
-// them all: a nested model costs two triangular solves and its leverage a
-// third, with no pass over the window. The fused coefficients are one affine
-// model of the same design: model averaging in the spirit of the survey's
-// partitioned models (Sec. 6.5, Eqs. 24-25) on the scale of one marker. The
-// larger models fit the poses the window saw more closely; the smaller ones
-// extrapolate less wildly to poses it did not see (fewer coefficients for
-// the neighbours across a joint), and their leverage says which is which
-// frame by frame. `full` is the full model's coefficients, `gr` and `rhs`
-// its ridged system, `g`, `h`, `yy`, `wsum` its unridged sums, `now` its
-// design at the frame it fills.
+// the columns in NestedOrder, every nested system is a leading block of the
+// full one, so one Cholesky factor serves them all: a nested model costs two
+// triangular solves and its leverage a third, with no pass over the window.
+// The fused coefficients are one affine model of the same design: model
+// averaging in the spirit of the survey's partitioned models (Sec. 6.5, Eqs.
+// 24-25) on the scale of one marker. The larger models fit the poses the
+// window saw more closely; the smaller ones extrapolate less wildly to poses
+// it did not see (fewer coefficients for the neighbours across a joint), and
+// their leverage says which is which frame by frame. `full` is the full
+// model's coefficients, `chol` the factor of its ridged system in NestedOrder
+// (`order`) and `rp` that system's right-hand side in the same order, `g`,
+// `h`, `yy`, `wsum` its unridged sums, `now` its design at the frame it fills.
 LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const LocalNormalMatrix& g,
-                                   const LocalNormalMatrix& gr, const LocalNormalVector& h,
-                                   const LocalNormalVector& rhs, double yy, double wsum, const LocalDesignMatrix& now) {
+                                   const SmallCholesky& chol, const int* order, const LocalNormalVector& rp,
+                                   const LocalNormalVector& h, double yy, double wsum, const LocalDesignMatrix& now) {
   const int params = static_cast<int>(full.size());
   double w_sum = 0;
   LocalNormalVector fused = LocalNormalVector::Zero(params);
-  // Column order with the normal term third: nested systems are leading blocks.
-  int order[kMaxLocalParams];
-  order[0] = 0;
-  order[1] = 1;
-  order[2] = params - 1;
-  for (int i = 3; i < params; ++i) order[i] = i - 1;
-  LocalNormalMatrix gp(params, params);
-  LocalNormalVector rp(params);
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> ap(params, 3);
-  for (int r = 0; r < params; ++r) {
-    rp(r) = rhs(order[r]);
-    ap.row(r) = now.col(order[r]).transpose();
-    for (int c = 0; c < params; ++c) gp(r, c) = gr(order[r], order[c]);
-  }
-  const Eigen::LLT<LocalNormalMatrix> llt(gp);
-  if (llt.info() != Eigen::Success) return full;
-  const LocalNormalMatrix& l = llt.matrixLLT();  // L in the lower triangle
+  for (int r = 0; r < params; ++r) ap.row(r) = now.col(order[r]).transpose();
   // j = 0 is the full model itself (its coefficients as solved by the
-  // caller; only its leverage is taken from the factor).
+  // caller; only its leverage is taken here).
   for (int j = 0; j < models; ++j) {
     const int n = params - j;  // neighbours 1 .. n, and the normal term
     if (n < 3) break;
-    const auto ln = l.topLeftCorner(n, n).triangularView<Eigen::Lower>();
     LocalNormalVector c = full;
     if (j > 0) {
-      LocalNormalVector cs = rp.head(n);
-      ln.solveInPlace(cs);
-      ln.adjoint().solveInPlace(cs);
-      if (!cs.allFinite()) continue;
+      double cs[kMaxLocalParams];
+      for (int i = 0; i < n; ++i) cs[i] = rp(i);
+      chol.Forward(n, cs);
+      chol.Backward(n, cs);
+      bool finite = true;
+      for (int i = 0; i < n; ++i) finite = finite && std::isfinite(cs[i]);
+      if (!finite) continue;
       c.setZero();
-      for (int i = 0; i < n; ++i) c(order[i]) = cs(i);
+      for (int i = 0; i < n; ++i) c(order[i]) = cs[i];
     }
-    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> z = ap.topRows(n);
-    ln.solveInPlace(z);  // trace(A G_n^-1 A') = |L_n^-1 A'|^2
-    double leverage = z.squaredNorm() * wsum / n;
+    // trace(A G_n^-1 A') = |L_n^-1 A'|^2
+    double leverage = 0;
+    for (int x = 0; x < 3; ++x) {
+      double z[kMaxLocalParams];
+      for (int i = 0; i < n; ++i) z[i] = ap(i, x);
+      chol.Forward(n, z);
+      for (int i = 0; i < n; ++i) leverage += z[i] * z[i];
+    }
+    leverage *= wsum / n;
     if (!std::isfinite(leverage)) leverage = 1.0;
     const double w = 1.0 / (WeightedResidualSquares(c, g, h, yy) / wsum * std::max(1.0, leverage) + 1e-9);
     fused += w * c;
@@ -1687,9 +1737,6 @@ class SessionImpl final : public Session {
     const VectorXd* now = &PositionsAt(t);
     if (!(wsum > 0)) return lm;
     const double ridge = opt_.ridge * g.trace() / params + wsum * opt_.ridge_noise_mm * opt_.ridge_noise_mm;
-    LocalNormalMatrix gr = g;
-    gr.diagonal().array() += ridge;
-    const auto ldlt = gr.ldlt();
     // The ridge pulls the coefficients towards the rigid model, not towards
     // zero: m fixed in the frame of its first three neighbours (n1, n2 - n1,
     // the normal nu) as they sit on average over the training frames, the
@@ -1714,9 +1761,36 @@ class SessionImpl final : public Session {
       }
     }
     const LocalNormalVector rhs = h + ridge * prior;
-    lm.coef = ldlt.solve(rhs);
+    // The ridged system G + ridge I, in NestedOrder (FuseNestedModels), and
+    // its Cholesky factor; the ridge makes it positive definite.
+    int order[kMaxLocalParams];
+    NestedOrder(params, order);
+    LocalNormalMatrix gp(params, params);
+    LocalNormalVector rp(params);
+    for (int r = 0; r < params; ++r) {
+      rp(r) = rhs(order[r]);
+      for (int c = 0; c < params; ++c) gp(r, c) = g(order[r], order[c]);
+      gp(r, r) += ridge;
+    }
+    SmallCholesky chol;
+    if (!chol.Factor(gp)) return lm;
+    double cp[kMaxLocalParams];
+    for (int r = 0; r < params; ++r) cp[r] = rp(r);
+    chol.Forward(params, cp);
+    chol.Backward(params, cp);
+    lm.coef.resize(params);
+    for (int r = 0; r < params; ++r) lm.coef(order[r]) = cp[r];
     if (!lm.coef.allFinite()) return lm;
-    lm.leverage_form = ldlt.solve(LocalNormalMatrix::Identity(params, params)) * (wsum / params);
+    // (G + ridge I)^-1, column by column from the factor, back in the
+    // design's order.
+    lm.leverage_form.resize(params, params);
+    for (int c = 0; c < params; ++c) {
+      double e[kMaxLocalParams] = {};
+      e[c] = 1.0;
+      chol.Forward(params, e);
+      chol.Backward(params, e);
+      for (int r = 0; r < params; ++r) lm.leverage_form(order[r], order[c]) = e[r] * (wsum / params);
+    }
     if (opt_.nested_models > 1 && k > 3) {
       const double* pts[kMaxLocalParams];
       for (int i = 0; i < k; ++i) pts[i] = now->data() + 3 * neighbours[i];
@@ -1724,7 +1798,7 @@ class SessionImpl final : public Session {
       Vector3d origin;
       if (LocalDesignOf(k, pts, &a_now, &origin)) {
         const LocalNormalVector fused =
-            FuseNestedModels(opt_.nested_models, lm.coef, g, gr, h, rhs, yy, wsum, a_now);
+            FuseNestedModels(opt_.nested_models, lm.coef, g, chol, order, rp, h, yy, wsum, a_now);
         if (fused.allFinite()) lm.coef = fused;
       }
     }
