@@ -597,7 +597,7 @@ double WeightedResidualSquares(const LocalNormalVector& c, const LocalNormalMatr
 // system (at most kMaxLocalParams unknowns), and the solves with its leading
 // blocks, written out: at these sizes Eigen's LDLT and its triangular solves
 // on dynamic blocks cost several times their arithmetic (callgrind, 85_02
-// `flicker`: a local model's solve took about 55,000 instructions).
+// `flicker`: a local model's solve took about 27,000 instructions).
 class SmallCholesky {
  public:
   // False if a is not positive definite (or not finite).
