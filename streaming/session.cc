@@ -1390,7 +1390,7 @@ class SessionImpl final : public Session {
   // `near` of t and every stride-th one farther out, up to `end`; `next` is
   // the first frame at or after `end` it would read were `end` later.
   // Frames from `end` to `later_end` (the newest frame, with a lookahead)
-  // are read after the others, and added to their sums (AddLaterFrames).
+  // are read after the others, and added to their sums (WithLaterSums).
   struct FitReads {
     int64_t first = 0, end = 0, near = 0, stride = 1, next = 0, later_end = 0;
     // The frame read after s.
@@ -1404,7 +1404,7 @@ class SessionImpl final : public Session {
     r.later_end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
     // The newest frame of the lookahead (t + L) is not here when Prepare
     // fits for t's emission, and its emission is what it triggers: it is
-    // added to the sums of the others afterwards (AddLaterFrames), weighed as
+    // added to the sums of the others afterwards (WithLaterSums), weighed as
     // they are, so the fit Prepare made serves with it (a gap's return, the
     // frames after a short gap). At lookahead 0 there is no such frame.
     r.end = std::min<int64_t>(r.later_end, t + std::max(1, opt_.lookahead_frames));
@@ -1485,24 +1485,20 @@ class SessionImpl final : public Session {
   // fit of `base` with those frames added.
   LocalModel WithLaterFrames(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads,
                              const LocalFitSums& base, LocalModel* base_model) {
-    if (!base.ok || !HasLaterFrame(m, neighbours, t, reads)) return std::move(*base_model);
-    fit_later_ = base;
-    AddLaterFrames(m, neighbours, t, reads, &fit_later_);
-    return SolveLocalFit(neighbours, t, fit_later_);
+    if (!base.ok) return std::move(*base_model);
+    const LocalFitSums& sums = WithLaterSums(m, neighbours, t, reads, base);
+    if (&sums == &base) return std::move(*base_model);
+    return SolveLocalFit(neighbours, t, sums);
   }
 
-  bool HasLaterFrame(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads) {
-    MaskOf(neighbours, m, &fit_mask_);
-    for (int64_t s = reads.next; s < reads.later_end; s = reads.After(s, t))
-      if (AllObserved(ScanColumn(s), fit_mask_)) return true;
-    return false;
-  }
-
-  // Adds to *sums the training frames from reads.next to reads.later_end,
-  // each weighed as FitLocalOn weighs a frame (by its time from t and its
-  // pose against the bandwidth of the others).
-  void AddLaterFrames(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads,
-                      LocalFitSums* sums) {
+  // `base`, or when any of the frames from reads.next to reads.later_end is
+  // a training frame, fit_later_: `base` with those frames added, each
+  // weighed as FitLocalOn weighs a frame (by its time from t and its pose
+  // against the bandwidth of the others). `base` is copied at the first
+  // such frame only.
+  const LocalFitSums& WithLaterSums(int m, const std::vector<int>& neighbours, int64_t t, const FitReads& reads,
+                                    const LocalFitSums& base) {
+    LocalFitSums* sums = nullptr;
     const int k = static_cast<int>(neighbours.size());
     const int params = k;
     const int pairs = k * (k - 1) / 2;
@@ -1510,6 +1506,10 @@ class SessionImpl final : public Session {
     for (int64_t s = reads.next; s < reads.later_end; s = reads.After(s, t)) {
       const int c = ScanColumn(s);
       if (!AllObserved(c, fit_mask_)) continue;
+      if (sums == nullptr) {
+        fit_later_ = base;
+        sums = &fit_later_;
+      }
       const auto point = [&](int marker) { return Vector3d(scan_pos_.col(marker).segment<3>(3 * c)); };
       double d2 = 0;
       for (int i = 0, q = 0; i < k; ++i) {
@@ -1539,13 +1539,14 @@ class SessionImpl final : public Session {
       for (int j = 0; j < 3; ++j) sums->a3.col(j) += w * a.col(rigid[j]);
       sums->y_sum += w * y;
     }
+    return sums != nullptr ? *sums : base;
   }
 
   // Fits the local model of m on the frames *reads holds (ReadsOf(t, span):
   // the window, or with span > 0 the frames within `span` of t only, for a
   // quick fit or a short gap's; the caller marks which, LocalModel::quick),
   // weighting frames near t: their sums into *sums, then the model of those
-  // with the frames after reads->end added (WithLaterFrames). Sets
+  // with the frames after reads->end added (WithLaterSums). Sets
   // reads->next (for FitLocal's check of a prepared fit).
   LocalModel FitLocalOn(int m, const std::vector<int>& neighbours, int64_t t, FitReads* reads, LocalFitSums* sums) {
     LocalModel lm;
@@ -1553,10 +1554,7 @@ class SessionImpl final : public Session {
     reads->next = reads->first;
     sums->ok = false;
     if (!SumLocalFit(m, neighbours, t, reads, sums)) return lm;
-    if (!HasLaterFrame(m, neighbours, t, *reads)) return SolveLocalFit(neighbours, t, *sums);
-    fit_later_ = *sums;
-    AddLaterFrames(m, neighbours, t, *reads, &fit_later_);
-    return SolveLocalFit(neighbours, t, fit_later_);
+    return SolveLocalFit(neighbours, t, WithLaterSums(m, neighbours, t, *reads, *sums));
   }
 
   // FitLocalOn's sums of the frames before reads->end; false when there are
@@ -1723,7 +1721,7 @@ class SessionImpl final : public Session {
   }
 
   // The local model of the fit whose sums are `sums` (SumLocalFit, and
-  // AddLaterFrames): the ridge towards the rigid model, the nested models.
+  // WithLaterSums): the ridge towards the rigid model, the nested models.
   LocalModel SolveLocalFit(const std::vector<int>& neighbours, int64_t t, const LocalFitSums& sums) const {
     LocalModel lm;
     lm.neighbours = neighbours;
