@@ -38,6 +38,8 @@ void ToWire(const StreamStatsSnapshot& s, mend::v1::StreamStats* out) {
   out->set_solves(s.solves);
   out->set_prepared_fits(s.prepared_fits);
   out->set_prepared_fits_taken(s.prepared_fits_taken);
+  out->set_prepared_return_fits(s.prepared_return_fits);
+  out->set_prepared_return_fits_taken(s.prepared_return_fits_taken);
   out->set_warms(s.warms);
   out->set_state(StreamStateName(s.state));
 }

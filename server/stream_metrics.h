@@ -77,6 +77,8 @@ struct StreamStatsSnapshot {
   uint64_t solves_late = 0;
   uint64_t prepared_fits = 0;        // fits made between frames (--prepare-fits) ...
   uint64_t prepared_fits_taken = 0;  // ... and those the next frame took
+  uint64_t prepared_return_fits = 0;        // fits made between frames for a gap's return on the next frame ...
+  uint64_t prepared_return_fits_taken = 0;  // ... and those the next frame took
   uint64_t warms = 0;                // dry runs of the next emission (--warm-lead-us)
   uint64_t memory_bytes = 0;    // the stream's share of the memory budget (0: no session)
   uint64_t queue_memory_bytes = 0;  // of which its queue's

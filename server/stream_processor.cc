@@ -162,6 +162,8 @@ uint64_t StreamProcessor::DropSession() {
     solves_late_before_ += c.solves_late;
     prepared_before_ += c.prepared_fits;
     prepared_taken_before_ += c.prepared_fits_taken;
+    prepared_return_before_ += c.prepared_return_fits;
+    prepared_return_taken_before_ += c.prepared_return_fits_taken;
     warms_before_ += c.warms;
     invalid_before_ += c.invalid_values;
     session_.reset();
@@ -658,6 +660,8 @@ void StreamProcessor::Apply(Deltas* d) {
     s.solves_late = solves_late_before_ + (c ? c->solves_late : 0);
     s.prepared_fits = prepared_before_ + (c ? c->prepared_fits : 0);
     s.prepared_fits_taken = prepared_taken_before_ + (c ? c->prepared_fits_taken : 0);
+    s.prepared_return_fits = prepared_return_before_ + (c ? c->prepared_return_fits : 0);
+    s.prepared_return_fits_taken = prepared_return_taken_before_ + (c ? c->prepared_return_fits_taken : 0);
     s.warms = warms_before_ + (c ? c->warms : 0);
     s.memory_bytes = session_bytes_;
     s.queue_memory_bytes = queue_bytes_;

@@ -312,6 +312,7 @@ class StreamProcessor {
   uint64_t solves_before_ = 0;
   uint64_t solves_late_before_ = 0;
   uint64_t prepared_before_ = 0, prepared_taken_before_ = 0, warms_before_ = 0;
+  uint64_t prepared_return_before_ = 0, prepared_return_taken_before_ = 0;
   uint64_t invalid_before_ = 0;
   uint64_t decoder_invalid_ = 0;
   RateLimiter log_limiter_;

@@ -908,20 +908,56 @@ class SessionImpl final : public Session {
     prepare_waiting_ = refit_waiting_;
     prepare_grants_ = grants_;
     GrantRefits(&prepare_waiting_, &prepare_grants_);
-    int fits = 0;
+    // The frame pushed next emits t when the lookahead is full.
+    const bool next_emits = pushed_ - t == opt_.lookahead_frames;
+    int fits = 0, return_fits = 0;
     for (int m = 0; m < markers_; ++m) {
       ReleaseRefitGrantAfter(m - 1, &prepare_grants_);
       const Track& tr = tracks_[m];
       if (in.observed[m] || !tr.ever_seen) continue;
       const bool gap_start = !tr.in_gap;
       const int64_t back = ReturnAfter(m, t);
+      // A gap starting at t that the lookahead does not see end may end on
+      // the frame pushed next, the one that emits t: a gap as long as the
+      // lookahead (a short gap at the default timing, 0.25 s either) then
+      // returns with the very frame that needs its fit, and that fit is of
+      // other neighbours (seen at the return too) and span than the one for
+      // a gap not seen to end. Prepare makes that one too, on the budget the
+      // emission would spend on it, guessing that the markers seen on the
+      // newest frame are seen on the next; the emission takes whichever it
+      // plans (FitLocal), and the other is dropped
+      // (SessionCounters::prepared_return_fits): at most one fit more per
+      // gap, off the frame's path. Not inside a gap: a return there changes
+      // the plan less often (the model in use is kept near a return) than
+      // the guesses would cost, a fit on every frame of a long gap.
+      const bool guess_return = next_emits && back < 0 && gap_start;
+      if (guess_return) return_grants_ = prepare_grants_;
       std::vector<int> nb = GapNeighbours(m, t, back, &prepare_usable_);
       // An adopted model fitted ahead is current: no fit.
-      if (AheadUsable(tr, t, gap_start, prepare_usable_)) continue;
-      const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
+      const int fits_before = fits;
+      if (!AheadUsable(tr, t, gap_start, prepare_usable_)) {
+        const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
+        if (plan.step == FitStep::kFit)
+          FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
+                       [&](int fit_span) { return PrepareFit(m, nb, t, fit_span, false); });
+      }
+      // At most as many as the emission's budget (and a fallback), as the
+      // others.
+      if (!guess_return || return_fits >= opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame) continue;
+      const Frame& newest = At(pushed_ - 1).in;
+      return_usable_.resize(static_cast<size_t>(markers_));
+      for (int k = 0; k < markers_; ++k) return_usable_[k] = in.observed[k] && newest.observed[k];
+      std::vector<int> rnb = ChooseNeighbours(m, return_usable_);
+      if (AheadUsable(tr, t, gap_start, return_usable_)) continue;
+      const FitPlan plan =
+          PlanFit(tr, m, t, pushed_, gap_start, return_usable_, fits_before, &return_grants_, &rnb);
       if (plan.step != FitStep::kFit) continue;
-      FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
-                   [&](int fit_span) { return PrepareFit(m, nb, t, fit_span); });
+      int plan_fits = fits_before;
+      FitAsPlanned(plan, FitSpan(tr.last_seen + 1, pushed_, t), &plan_fits, [&](int fit_span) {
+        if (const PreparedFit* p = FindPrepared(m, rnb, t, fit_span)) return p->model.valid;
+        ++return_fits;
+        return PrepareFit(m, rnb, t, fit_span, true);
+      });
     }
   }
 
@@ -1423,16 +1459,18 @@ class SessionImpl final : public Session {
     return r;
   }
 
-  // One of Prepare's fits; whether the model is valid.
-  bool PrepareFit(int m, const std::vector<int>& nb, int64_t t, int span) {
+  // One of Prepare's fits; whether the model is valid. on_return: made for
+  // a gap's return on the frame pushed next (Prepare).
+  bool PrepareFit(int m, const std::vector<int>& nb, int64_t t, int span, bool on_return) {
     PreparedFit p;
     p.marker = m;
     p.t = t;
     p.span = span;
+    p.on_return = on_return;
     p.neighbours = nb;
     p.reads = ReadsOf(t, span);
     p.model = FitLocalOn(m, nb, t, &p.reads, &p.sums);
-    ++counters_.prepared_fits;
+    ++(on_return ? counters_.prepared_return_fits : counters_.prepared_fits);
     const bool valid = p.model.valid;
     prepared_.push_back(std::move(p));
     return valid;
@@ -1454,7 +1492,7 @@ class SessionImpl final : public Session {
     }
     for (size_t i = 0; i < prepared_.size(); ++i) {
       PreparedFit& p = prepared_[i];
-      if (p.marker != m || p.t != t || p.span != span || p.neighbours != neighbours) continue;
+      if (!p.Of(m, neighbours, t, span)) continue;
       bool same = p.reads.first == reads.first && p.reads.stride == reads.stride && p.reads.end <= reads.end;
       if (same) {
         MaskOf(neighbours, m, &fit_mask_);
@@ -1472,8 +1510,8 @@ class SessionImpl final : public Session {
         break;
       }
       LocalModel lm = WithLaterFrames(m, neighbours, t, reads, p.sums, &p.model);
+      ++(p.on_return ? counters_.prepared_return_fits_taken : counters_.prepared_fits_taken);
       prepared_.erase(prepared_.begin() + static_cast<std::ptrdiff_t>(i));
-      ++counters_.prepared_fits_taken;
       return lm;
     }
     if (warming_) return LocalModel();  // as if the fit failed
@@ -2698,7 +2736,16 @@ class SessionImpl final : public Session {
     FitReads reads;
     LocalModel model;
     LocalFitSums sums;  // the model's (FitLocal adds the frames after reads.end)
+    bool on_return = false;  // PrepareFit
+    bool Of(int m, const std::vector<int>& nb, int64_t at, int fit_span) const {
+      return marker == m && t == at && span == fit_span && neighbours == nb;
+    }
   };
+  const PreparedFit* FindPrepared(int m, const std::vector<int>& nb, int64_t t, int span) const {
+    for (const PreparedFit& p : prepared_)
+      if (p.Of(m, nb, t, span)) return &p;
+    return nullptr;
+  }
   std::vector<PreparedFit> prepared_;
   int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
   int ahead_due_fits_ = 0;        // ... and the fits that frame made
@@ -2714,6 +2761,8 @@ class SessionImpl final : public Session {
   std::vector<RepairedFrame> warm_out_;
   RefitGrants prepare_grants_;
   std::vector<uint8_t> prepare_usable_;
+  RefitGrants return_grants_;           // Prepare's, for a gap's return on the frame pushed next ...
+  std::vector<uint8_t> return_usable_;  // ... and the markers it guesses usable then
   SessionCounters counters_;
   // The sanitised input of the recent frames again, marker-major (3 capacity x
   // M), for the window scans of the local fits: a fit reads its K + 1
@@ -2856,12 +2905,14 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   // gap starts in the lookahead, and the global coefficients' factorisations.
   bytes += ring * (24 * (k + 1) + 80) + std::max(1, o.training_frames) * 24 * (k + 1) + (l + 1) * m * 16;
   if (global) bytes += 4 * (8 * rank * rank + 4 * m) + 4 * 24 * m;
-  // Prepare's fits (at most a frame's budget, and a fallback) with their
-  // sums, its copy of the refit queue and grants, and the two sums a fit
-  // works in (FitLocal's, and with the later frames added).
-  const double prepared = std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1;
+  // Prepare's fits (at most a frame's budget, and a fallback, for the gaps
+  // as the lookahead sees them, and as many for gaps ending on the frame
+  // pushed next) with their sums, its copies of the refit queue and grants,
+  // and the two sums a fit works in (FitLocal's, and with the later frames
+  // added).
+  const double prepared = 2.0 * (std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1);
   const double sums = sizeof(LocalFitSums) + 2 * (4 * k * (k - 1) + heap);
-  bytes += prepared * (sizeof(LocalModel) + sums + 96 + 2 * (4 * k + heap)) + 6 * m + 3 * heap + 2 * sums;
+  bytes += prepared * (sizeof(LocalModel) + sums + 96 + 2 * (4 * k + heap)) + 2 * (6 * m + 3 * heap) + 2 * sums;
   // Warm's copies of the tracks, of the slot it fills (with its input), of
   // the refit queue and grants, and its scratch output (one frame).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);

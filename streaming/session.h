@@ -306,6 +306,8 @@ struct SessionCounters {
   uint64_t causal_gap_fits = 0;   // ... of them for a young predicted gap, on the frames before it (causal_gap_fit_frames)
   uint64_t prepared_fits = 0;       // fits Prepare made for the next frame to emit ...
   uint64_t prepared_fits_taken = 0; // ... and those its emission took instead of fitting
+  uint64_t prepared_return_fits = 0;       // ... and fits Prepare made for a gap ending on the frame pushed next ...
+  uint64_t prepared_return_fits_taken = 0; // ... and those taken (the others: the gap went on)
   uint64_t warms = 0;               // dry runs of the next emission (Warm)
   uint64_t refits_waited = 0;     // marker-frames whose refit waited for the refit budget (max_refits_per_frame)
   uint64_t longest_refit_wait = 0;  // the most frames in a row one marker's refit waited

@@ -103,6 +103,8 @@ int RunStatus(const Args& args) {
            ",\"solves\":" + std::to_string(t.solves()) +
            ",\"prepared_fits\":" + std::to_string(t.prepared_fits()) +
            ",\"prepared_fits_taken\":" + std::to_string(t.prepared_fits_taken()) +
+           ",\"prepared_return_fits\":" + std::to_string(t.prepared_return_fits()) +
+           ",\"prepared_return_fits_taken\":" + std::to_string(t.prepared_return_fits_taken()) +
            ",\"warms\":" + std::to_string(t.warms()) +
            ",\"memory_bytes\":" + std::to_string(t.memory_bytes()) +
            ",\"queue_memory_bytes\":" + std::to_string(t.queue_memory_bytes()) +
@@ -147,10 +149,13 @@ int RunStatus(const Args& args) {
                 l.p50_ns() / 1e3, l.p99_ns() / 1e3, l.p999_ns() / 1e3, l.max_ns() / 1e3,
                 static_cast<unsigned long long>(l.count()));
     std::printf("  model      global model rank %u (0 unless the method is global), %llu window solves; "
-                "%llu local fits made between frames, %llu of them taken; %llu warms\n",
+                "%llu local fits made between frames, %llu of them taken (and %llu for a gap's return on "
+                "the next frame, %llu taken); %llu warms\n",
                 t.model_rank(), static_cast<unsigned long long>(t.solves()),
                 static_cast<unsigned long long>(t.prepared_fits()),
                 static_cast<unsigned long long>(t.prepared_fits_taken()),
+                static_cast<unsigned long long>(t.prepared_return_fits()),
+                static_cast<unsigned long long>(t.prepared_return_fits_taken()),
                 static_cast<unsigned long long>(t.warms()));
     std::printf("  memory     %.1f MiB of the budget (%.1f MiB of it for the queue; %.1f MiB queued now)\n",
                 t.memory_bytes() / 1048576.0, t.queue_memory_bytes() / 1048576.0,

@@ -190,7 +190,7 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   uint64_t published = 0;
   uint64_t fills[11] = {};  // local, global, hold fills; solves adopted, late; local, quick fits, fits ahead, short-gap, causal-gap fits; refits waited
   uint64_t longest_wait = 0;
-  uint64_t prepared[2] = {};  // fits Prepare made, and those taken
+  uint64_t prepared[4] = {};  // fits Prepare made, and those taken; and for a gap's return on the next frame
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     double replay_us = 0.0;
@@ -280,6 +280,8 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
     longest_wait = std::max(longest_wait, c.longest_refit_wait);
     prepared[0] += c.prepared_fits;
     prepared[1] += c.prepared_fits_taken;
+    prepared[2] += c.prepared_return_fits;
+    prepared[3] += c.prepared_return_fits_taken;
     (*session)->Reset();
     state.SetIterationTime(replay_us * 1e-6);
   }
@@ -315,6 +317,8 @@ void RunReplay(benchmark::State& state, const Motion& motion, const SessionOptio
   if (prepare) {
     state.counters["prepared_fits"] = static_cast<double>(prepared[0]) / iterations;
     state.counters["prepared_taken"] = static_cast<double>(prepared[1]) / iterations;
+    state.counters["return_fits"] = static_cast<double>(prepared[2]) / iterations;
+    state.counters["return_taken"] = static_cast<double>(prepared[3]) / iterations;
   }
 }
 

@@ -206,7 +206,8 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
                                  c.marker_predicted, c.marker_unrecoverable, c.invalid_values, c.local_fills,
                                  c.global_fills, c.hold_fills, c.rejected_fills, c.local_fits, c.quick_fits,
                                  c.fits_ahead, c.short_gap_fits, c.causal_gap_fits, c.prepared_fits,
-                                 c.prepared_fits_taken, c.refits_waited, c.longest_refit_wait,
+                                 c.prepared_fits_taken, c.prepared_return_fits, c.prepared_return_fits_taken,
+                                 c.refits_waited, c.longest_refit_wait,
                                  c.solves_prepared, c.solves_adopted, c.solves_late};
   };
   for (int window : {240, 1200}) {
@@ -234,9 +235,12 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
         EXPECT_EQ(p.quick_fits, plain.counters.quick_fits) << name;
         EXPECT_EQ(plain.counters.prepared_fits, 0u) << name;
         EXPECT_EQ(plain.counters.warms, 0u) << name;
+        EXPECT_EQ(plain.counters.prepared_return_fits, 0u) << name;
         EXPECT_LE(p.prepared_fits_taken, p.prepared_fits) << name;
+        EXPECT_LE(p.prepared_return_fits_taken, p.prepared_return_fits) << name;
         if (lookahead == 0) {
           EXPECT_EQ(p.prepared_fits, 0u) << name;
+          EXPECT_EQ(p.prepared_return_fits, 0u) << name;
           EXPECT_EQ(both.counters.warms, 0u) << name;
         } else {
           // Every frame but the first L + 1 and the last (no frame follows it).
@@ -257,6 +261,15 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
                                                                                   : 0.95;
           EXPECT_GE(static_cast<double>(p.prepared_fits_taken), share * static_cast<double>(p.prepared_fits))
               << name << ": " << p.prepared_fits_taken << " of " << p.prepared_fits;
+          // short's gaps are as long as the lookahead (0.25 s): each returns
+          // with the frame that emits its start, whose fit Prepare makes too
+          // (SessionCounters::prepared_return_fits). Without those, 20 of
+          // short's 67 fits were made on the frame's path; with them 5.
+          const uint64_t own = p.local_fits - p.prepared_fits_taken - p.prepared_return_fits_taken;
+          if (protocol == streaming::OcclusionProtocol::kShort) {
+            EXPECT_GT(p.prepared_return_fits_taken, 0u) << name;
+            EXPECT_LE(10 * own, p.local_fits) << name << ": " << own << " of " << p.local_fits;
+          }
         }
       }
     }

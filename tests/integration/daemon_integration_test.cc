@@ -366,6 +366,10 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
   // (--warm-lead-us, the default); mend fill did neither, and the outputs
   // are equal.
   EXPECT_GT(stats.prepared_fits_taken(), 0u) << stats.prepared_fits();
+  // At gap starts it also fitted for the gap ending on the next frame (the
+  // long protocol's gaps went on: those are rarely taken).
+  EXPECT_GT(stats.prepared_return_fits(), 0u);
+  EXPECT_LE(stats.prepared_return_fits_taken(), stats.prepared_return_fits());
   EXPECT_GT(stats.warms(), 0u);
 }
 
