@@ -516,6 +516,24 @@ struct LocalFitSums {
   bool ok = false;  // there were enough training frames to fit
 };
 
+// Backtest's spans, at most this many.
+constexpr int kBacktestSamples = 12;
+// Backtest terms Prepare keeps for one emission, at most this many.
+constexpr int kPreparedBacktests = 8;
+
+// The local model's backtest of marker m at t over h-frame spans, as a
+// function of its coefficients (SessionImpl::LocalBacktestTermsOf): span s
+// misses by |b[s] - M[s] c|, M[s] 3 x params column-major in m[s].
+struct BacktestTerms {
+  int marker = -1;
+  int64_t t = -1, h = 0;
+  std::vector<int> neighbours;
+  int params = 0;
+  int spans = 0;
+  double b[kBacktestSamples][3];
+  double m[kBacktestSamples][3 * kMaxLocalParams];
+};
+
 // The design of the local model from its neighbours' points: pts[i] points
 // at neighbour i's 3 coordinates.
 bool LocalDesignOf(int k, const double* const* pts, LocalDesignMatrix* a, Vector3d* origin) {
@@ -559,13 +577,6 @@ Vector3d LocalPredictOf(const LocalModel& lm, const double* const* pts) {
 // it grows.
 void GrowScratch(MatrixXd* m, Eigen::Index rows, Eigen::Index cols) {
   if (m->rows() < rows || m->cols() < cols) m->resize(std::max(rows, m->rows()), std::max(cols, m->cols()));
-}
-
-// On a frame's 3M coordinates `p`.
-Vector3d LocalPredict(const LocalModel& lm, const VectorXd& p) {
-  const double* pts[kMaxLocalParams];
-  for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = p.data() + 3 * lm.neighbours[i];
-  return LocalPredictOf(lm, pts);
 }
 
 // The leverage of the neighbours' configuration in frame `p` relative to the
@@ -829,6 +840,8 @@ class SessionImpl final : public Session {
     grants_.granted.assign(markers_, 0);
     grants_.reserved = 0;
     prepared_.clear();
+    prepared_backtests_.resize(kPreparedBacktests);
+    backtests_prepared_ = 0;
     ahead_due_frame_ = -1;
     scan_capacity_ = opt_.window_frames + opt_.lookahead_frames + 2;
     scan_pos_ = MatrixXd::Zero(3 * scan_capacity_, markers_);
@@ -901,6 +914,7 @@ class SessionImpl final : public Session {
   void Prepare() override {
     FitAheadIfDue();
     prepared_.clear();
+    backtests_prepared_ = 0;
     const int64_t t = emitted_;
     if (t >= pushed_ || opt_.method != SessionMethod::kLocal || !model_) return;
     if (!(InRing(t - 1) && At(t - 1).emitted)) return;
@@ -935,12 +949,24 @@ class SessionImpl final : public Session {
       std::vector<int> nb = GapNeighbours(m, t, back, &prepare_usable_);
       // An adopted model fitted ahead is current: no fit.
       const int fits_before = fits;
-      if (!AheadUsable(tr, t, gap_start, prepare_usable_)) {
+      // The neighbours of the model the emission bridges the gap with.
+      const std::vector<int>* bridge_nb = nullptr;
+      if (AheadUsable(tr, t, gap_start, prepare_usable_)) {
+        bridge_nb = &tr.ahead.neighbours;
+      } else {
         const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
         if (plan.step == FitStep::kFit)
           FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
                        [&](int fit_span) { return PrepareFit(m, nb, t, fit_span, false); });
+        bridge_nb = plan.step == FitStep::kFit ? &nb : (tr.local.valid ? &tr.local.neighbours : nullptr);
       }
+      // A bridge decided at this emission (a gap's start, or its return seen
+      // first) backtests its model on the marker's history: the terms of
+      // that backtest, which need the model's neighbours only, are made now
+      // (LocalBacktestTermsOf); the emission applies its model to them.
+      if (back >= 0 && bridge_nb && (gap_start || tr.decided_back != back) &&
+          backtests_prepared_ < kPreparedBacktests)
+        LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &prepared_backtests_[backtests_prepared_++]);
       // At most as many as the emission's budget (and a fallback), as the
       // others.
       if (!guess_return || return_fits >= opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame) continue;
@@ -1071,14 +1097,6 @@ class SessionImpl final : public Session {
     for (int w = 0; w < scan_words_; ++w)
       if ((bits[w] & mask[w]) != mask[w]) return false;
     return true;
-  }
-
-  // LocalPredict on frame n's input in the scan copy (column c), where every
-  // neighbour of lm was observed: the same arithmetic on the same values.
-  Vector3d LocalPredictScan(const LocalModel& lm, int c) const {
-    const double* pts[kMaxLocalParams];
-    for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = scan_pos_.col(lm.neighbours[i]).data() + 3 * c;
-    return LocalPredictOf(lm, pts);
   }
 
   // The window solve's copy of the input (see FrameChunk): frame `in` goes
@@ -1928,6 +1946,29 @@ class SessionImpl final : public Session {
   }
   bool UsableAt(int64_t n, int k) const { return UsableIn(ring_[n - ring_base_], k); }
 
+  // The neighbours' points at frame n (in ring) for LocalPredictOf, when all
+  // are usable there. Where every one was observed, their values are the
+  // input's, bit for bit, and the marker-major scan copy holds them close
+  // together (the backtests visit dozens of old frames; their slots are
+  // scattered over the heap); else the values published.
+  bool LocalPointsAt(const std::vector<int>& nb, int64_t n, const double** pts) const {
+    if (nb.size() > static_cast<size_t>(kMaxLocalParams)) return false;
+    if (InScan(n)) {
+      const int c = ScanColumn(n);
+      bool all = true;
+      for (int k : nb) all = all && ScanObserved(c, k);
+      if (all) {
+        for (size_t i = 0; i < nb.size(); ++i) pts[i] = scan_pos_.col(nb[i]).data() + 3 * c;
+        return true;
+      }
+    }
+    for (int k : nb)
+      if (!UsableAt(n, k)) return false;
+    const VectorXd& p = PositionsAt(n);
+    for (size_t i = 0; i < nb.size(); ++i) pts[i] = p.data() + 3 * nb[i];
+    return true;
+  }
+
   // The value predictor `p` gives marker m at frame n. kNone predicts 0 (so
   // its residual is the trajectory itself). False when it cannot.
   bool PredictAt(Predictor p, const LocalModel& lm, int m, int64_t n, Vector3d* out) const {
@@ -1938,22 +1979,9 @@ class SessionImpl final : public Session {
     }
     switch (p) {
       case Predictor::kLocal: {
-        // Where every neighbour was observed at n, their values are the
-        // input's, bit for bit, and the marker-major scan copy holds them
-        // close together (the backtests visit dozens of old frames; their
-        // slots are scattered over the heap).
-        if (InScan(n)) {
-          const int c = ScanColumn(n);
-          bool all = true;
-          for (int k : lm.neighbours) all = all && ScanObserved(c, k);
-          if (all) {
-            *out = LocalPredictScan(lm, c);
-            return true;
-          }
-        }
-        for (int k : lm.neighbours)
-          if (!UsableAt(n, k)) return false;
-        *out = LocalPredict(lm, PositionsAt(n));
+        const double* pts[kMaxLocalParams];
+        if (!LocalPointsAt(lm.neighbours, n, pts)) return false;
+        *out = LocalPredictOf(lm, pts);
         return true;
       }
       case Predictor::kGlobal: {
@@ -1991,29 +2019,120 @@ class SessionImpl final : public Session {
   // was seen, interpolate the residual from the ends as the bridge does
   // (InterpolateResidual), and measure the miss.
   // Returns the mean miss (mm), or +inf without enough spans.
+  // The local model's (kLocal) is LocalBacktestMiss on the terms of its
+  // neighbours (LocalBacktestTermsOf, or Prepare's of the same key).
   double Backtest(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t h) const {
-    const int64_t first = std::max<int64_t>(ring_base_ + 1, t - opt_.window_frames);
-    const int64_t last = t - 2 - h;  // spans [a-1, a+h+1] strictly before t-1
-    if (last < first) return std::numeric_limits<double>::infinity();
-    constexpr int kSamples = 12;
-    const int64_t stride = std::max<int64_t>(1, (last - first) / kSamples);
+    if (p == Predictor::kLocal) {
+      if (const BacktestTerms* kept = FindBacktestTerms(m, lm.neighbours, t, h))
+        return LocalBacktestMiss(*kept, lm);
+      LocalBacktestTermsOf(m, lm.neighbours, t, h, &backtest_scratch_);
+      return LocalBacktestMiss(backtest_scratch_, lm);
+    }
     double sum = 0;
     int n = 0;
-    for (int64_t a = last; a >= first && n < kSamples; a -= stride) {
-      Vector3d r0m, r0, r1, r1p, mid;
-      const int64_t half = h / 2;
-      if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
-      if (!ResidualAt(p, lm, m, a - 1, &r0m) || !ResidualAt(p, lm, m, a, &r0) ||
-          !ResidualAt(p, lm, m, a + h, &r1) || !ResidualAt(p, lm, m, a + h + 1, &r1p) ||
-          !ResidualAt(p, lm, m, a + half, &mid))
-        continue;
-      const Vector3d guess = InterpolateResidual(p, r0, r0 - r0m, r1, r1p - r1, double(h), double(half));
-      sum += (guess - mid).norm();
+    ForEachBacktestSpan(m, t, h, [&](const int64_t* frames) {
+      Vector3d r[5];
+      for (int j = 0; j < 5; ++j)
+        if (!ResidualAt(p, lm, m, frames[j], &r[j])) return false;
+      const Vector3d guess = InterpolateResidual(p, r[1], r[1] - r[0], r[2], r[3] - r[2], double(h), double(h / 2));
+      sum += (guess - r[4]).norm();
       ++n;
-    }
+      return true;
+    });
     return n >= 3 ? sum / n : std::numeric_limits<double>::infinity();
   }
 
+  // The spans Backtest cuts, latest first: fn(frames) for each h-frame span
+  // [a, a + h] where m was seen at a, a + h / 2 and a + h, with frames = {a -
+  // 1, a, a + h, a + h + 1, a + h / 2}, until kBacktestSamples of them return
+  // true (the span was usable).
+  template <typename F>
+  void ForEachBacktestSpan(int m, int64_t t, int64_t h, F&& fn) const {
+    const int64_t first = std::max<int64_t>(ring_base_ + 1, t - opt_.window_frames);
+    const int64_t last = t - 2 - h;  // spans [a-1, a+h+1] strictly before t-1
+    if (last < first) return;
+    const int64_t stride = std::max<int64_t>(1, (last - first) / kBacktestSamples);
+    int n = 0;
+    for (int64_t a = last; a >= first && n < kBacktestSamples; a -= stride) {
+      const int64_t half = h / 2;
+      if (!ObservedAt(a, m) || !ObservedAt(a + h, m) || !ObservedAt(a + half, m)) continue;
+      const int64_t frames[5] = {a - 1, a, a + h, a + h + 1, a + half};
+      if (fn(frames)) ++n;
+    }
+  }
+
+  // The local model's backtest as a function of its coefficients c: its
+  // residual at a frame is linear in them, r = (x - n_1) - A c (A the design
+  // there, LocalDesignOf), and so is the interpolated residual, so each
+  // span's miss is |b - M c| with b and M the span's frames' y = x - n_1 and
+  // A, weighted by InterpolateResidual's weights (the same for every span).
+  // They depend on the neighbours and the frames before t only: Prepare
+  // makes them for the next emission's bridges, whose model it does not have
+  // yet (a prepared fit takes the newest frame first).
+  void LocalBacktestTermsOf(int m, const std::vector<int>& nb, int64_t t, int64_t h, BacktestTerms* out) const {
+    out->marker = m;
+    out->t = t;
+    out->h = h;
+    out->neighbours = nb;
+    out->spans = 0;
+    const int k = static_cast<int>(nb.size());
+    out->params = (k - 1) + (k >= 3 ? 1 : 0);
+    if (k < 1 || k > kMaxLocalParams) return;
+    // InterpolateResidual is linear in (r0, v0, r1, v1): its weights, from
+    // unit inputs; then those of the frames a - 1, a, a + h, a + h + 1 and
+    // the middle (v0 = r0 - r(a - 1), v1 = r(a + h + 1) - r1).
+    const Vector3d e = Vector3d::UnitX(), z = Vector3d::Zero();
+    const double hh = double(h), half = double(h / 2);
+    const double wr0 = InterpolateResidual(Predictor::kLocal, e, z, z, z, hh, half)(0);
+    const double wv0 = InterpolateResidual(Predictor::kLocal, z, e, z, z, hh, half)(0);
+    const double wr1 = InterpolateResidual(Predictor::kLocal, z, z, e, z, hh, half)(0);
+    const double wv1 = InterpolateResidual(Predictor::kLocal, z, z, z, e, hh, half)(0);
+    const double w[5] = {-wv0, wr0 + wv0, wr1 - wv1, wv1, -1.0};
+    ForEachBacktestSpan(m, t, h, [&](const int64_t* frames) {
+      double* b = out->b[out->spans];
+      double* mm = out->m[out->spans];
+      Vector3d x[5];
+      const double* pts[5][kMaxLocalParams];
+      for (int j = 0; j < 5; ++j)
+        if (!KnownAt(m, frames[j], &x[j]) || !LocalPointsAt(nb, frames[j], pts[j])) return false;
+      std::fill(b, b + 3, 0.0);
+      std::fill(mm, mm + 3 * out->params, 0.0);
+      for (int j = 0; j < 5; ++j) {
+        LocalDesignMatrix a;
+        Vector3d n1;
+        const bool design = LocalDesignOf(k, pts[j], &a, &n1);
+        const Vector3d y = x[j] - n1;
+        for (int d = 0; d < 3; ++d) b[d] += w[j] * y(d);
+        if (!design) continue;  // LocalPredictOf predicts n_1 there
+        for (int c = 0; c < out->params; ++c)
+          for (int d = 0; d < 3; ++d) mm[3 * c + d] += w[j] * a(d, c);
+      }
+      ++out->spans;
+      return true;
+    });
+  }
+
+  // Backtest's miss for model lm from its terms (LocalBacktestTermsOf).
+  static double LocalBacktestMiss(const BacktestTerms& bt, const LocalModel& lm) {
+    if (bt.spans < 3 || lm.coef.size() != bt.params) return std::numeric_limits<double>::infinity();
+    const double* c = lm.coef.data();
+    double sum = 0;
+    for (int s = 0; s < bt.spans; ++s) {
+      double e[3] = {bt.b[s][0], bt.b[s][1], bt.b[s][2]};
+      for (int j = 0; j < bt.params; ++j)
+        for (int d = 0; d < 3; ++d) e[d] -= bt.m[s][3 * j + d] * c[j];
+      sum += std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    }
+    return sum / bt.spans;
+  }
+
+  const BacktestTerms* FindBacktestTerms(int m, const std::vector<int>& nb, int64_t t, int64_t h) const {
+    for (int i = 0; i < backtests_prepared_; ++i) {
+      const BacktestTerms& bt = prepared_backtests_[static_cast<size_t>(i)];
+      if (bt.marker == m && bt.t == t && bt.h == h && bt.neighbours == nb) return &bt;
+    }
+    return nullptr;
+  }
 
   // Cubic Hermite from (0: value r0, step v0) to (h: value r1, step v1),
   // evaluated s frames after 0.
@@ -2747,6 +2866,11 @@ class SessionImpl final : public Session {
     return nullptr;
   }
   std::vector<PreparedFit> prepared_;
+  // Backtest terms Prepare made for the next emission's bridges
+  // (LocalBacktestTermsOf): the first backtests_prepared_ of them.
+  std::vector<BacktestTerms> prepared_backtests_;
+  int backtests_prepared_ = 0;
+  mutable BacktestTerms backtest_scratch_;
   int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
   int ahead_due_fits_ = 0;        // ... and the fits that frame made
   std::vector<int> prepare_waiting_;
@@ -2913,6 +3037,8 @@ size_t SessionMemoryBytes(int markers, const SessionOptions& o) {
   const double prepared = 2.0 * (std::max(0, o.max_fits_per_frame) + std::max(0, o.max_quick_fits_per_frame) + 1);
   const double sums = sizeof(LocalFitSums) + 2 * (4 * k * (k - 1) + heap);
   bytes += prepared * (sizeof(LocalModel) + sums + 96 + 2 * (4 * k + heap)) + 2 * (6 * m + 3 * heap) + 2 * sums;
+  // Prepare's backtest terms, and the one a backtest works in.
+  bytes += (kPreparedBacktests + 1) * (sizeof(BacktestTerms) + 4 * k + heap);
   // Warm's copies of the tracks, of the slot it fills (with its input), of
   // the refit queue and grants, and its scratch output (one frame).
   bytes += m * (sizeof(Track) + 2 * (12 * k + 2 * heap) + 4 * k + heap);
