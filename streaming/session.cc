@@ -967,23 +967,32 @@ class SessionImpl final : public Session {
       if (back >= 0 && bridge_nb && (gap_start || tr.decided_back != back) &&
           backtests_prepared_ < kPreparedBacktests)
         LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &prepared_backtests_[backtests_prepared_++]);
-      // At most as many as the emission's budget (and a fallback), as the
-      // others.
-      if (!guess_return || return_fits >= opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame) continue;
+      if (!guess_return) continue;
       const Frame& newest = At(pushed_ - 1).in;
       return_usable_.resize(static_cast<size_t>(markers_));
       for (int k = 0; k < markers_; ++k) return_usable_[k] = in.observed[k] && newest.observed[k];
       std::vector<int> rnb = ChooseNeighbours(m, return_usable_);
-      if (AheadUsable(tr, t, gap_start, return_usable_)) continue;
-      const FitPlan plan =
-          PlanFit(tr, m, t, pushed_, gap_start, return_usable_, fits_before, &return_grants_, &rnb);
-      if (plan.step != FitStep::kFit) continue;
-      int plan_fits = fits_before;
-      FitAsPlanned(plan, FitSpan(tr.last_seen + 1, pushed_, t), &plan_fits, [&](int fit_span) {
-        if (const PreparedFit* p = FindPrepared(m, rnb, t, fit_span)) return p->model.valid;
-        ++return_fits;
-        return PrepareFit(m, rnb, t, fit_span, true);
-      });
+      const std::vector<int>* return_nb = nullptr;
+      if (AheadUsable(tr, t, gap_start, return_usable_)) {
+        return_nb = &tr.ahead.neighbours;
+      } else {
+        const FitPlan plan =
+            PlanFit(tr, m, t, pushed_, gap_start, return_usable_, fits_before, &return_grants_, &rnb);
+        // At most as many fits as the emission's budget (and a fallback), as
+        // the others.
+        if (plan.step == FitStep::kFit && return_fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame) {
+          int plan_fits = fits_before;
+          FitAsPlanned(plan, FitSpan(tr.last_seen + 1, pushed_, t), &plan_fits, [&](int fit_span) {
+            if (const PreparedFit* p = FindPrepared(m, rnb, t, fit_span)) return p->model.valid;
+            ++return_fits;
+            return PrepareFit(m, rnb, t, fit_span, true);
+          });
+        }
+        return_nb = plan.step == FitStep::kFit ? &rnb : (tr.local.valid ? &tr.local.neighbours : nullptr);
+      }
+      // And the backtest of the bridge that return starts.
+      if (return_nb && backtests_prepared_ < kPreparedBacktests)
+        LocalBacktestTermsOf(m, *return_nb, t, pushed_ - (t - 1), &prepared_backtests_[backtests_prepared_++]);
     }
   }
 
@@ -2593,6 +2602,10 @@ class SessionImpl final : public Session {
         const Predictor decided_for = have_guided ? choice : Predictor::kHold;
         if (tr.decided_back != back || tr.predictor != decided_for || gap_start) {
           const int64_t h = back - (t - 1);
+          if (have_guided && choice == Predictor::kLocal) {
+            ++counters_.local_backtests;
+            if (FindBacktestTerms(m, lm.neighbours, t, h)) ++counters_.local_backtests_prepared;
+          }
           tr.model_miss = have_guided ? Backtest(choice, lm, m, t, h) : std::numeric_limits<double>::infinity();
           std::vector<int> probe_markers;
           if (have_guided && choice == Predictor::kLocal)

@@ -309,6 +309,8 @@ struct SessionCounters {
   uint64_t prepared_return_fits = 0;       // ... and fits Prepare made for a gap ending on the frame pushed next ...
   uint64_t prepared_return_fits_taken = 0; // ... and those taken (the others: the gap went on)
   uint64_t warms = 0;               // dry runs of the next emission (Warm)
+  uint64_t local_backtests = 0;           // backtests of a local model's bridge (a bridge decided) ...
+  uint64_t local_backtests_prepared = 0;  // ... of them on the terms Prepare made
   uint64_t refits_waited = 0;     // marker-frames whose refit waited for the refit budget (max_refits_per_frame)
   uint64_t longest_refit_wait = 0;  // the most frames in a row one marker's refit waited
   uint64_t solves_prepared = 0;

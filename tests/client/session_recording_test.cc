@@ -207,6 +207,7 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
                                  c.global_fills, c.hold_fills, c.rejected_fills, c.local_fits, c.quick_fits,
                                  c.fits_ahead, c.short_gap_fits, c.causal_gap_fits, c.prepared_fits,
                                  c.prepared_fits_taken, c.prepared_return_fits, c.prepared_return_fits_taken,
+                                 c.local_backtests, c.local_backtests_prepared,
                                  c.refits_waited, c.longest_refit_wait,
                                  c.solves_prepared, c.solves_adopted, c.solves_late};
   };
@@ -238,6 +239,8 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
         EXPECT_EQ(plain.counters.prepared_return_fits, 0u) << name;
         EXPECT_LE(p.prepared_fits_taken, p.prepared_fits) << name;
         EXPECT_LE(p.prepared_return_fits_taken, p.prepared_return_fits) << name;
+        EXPECT_EQ(plain.counters.local_backtests_prepared, 0u) << name;
+        EXPECT_EQ(p.local_backtests, plain.counters.local_backtests) << name;
         if (lookahead == 0) {
           EXPECT_EQ(p.prepared_fits, 0u) << name;
           EXPECT_EQ(p.prepared_return_fits, 0u) << name;
@@ -269,6 +272,16 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
           if (protocol == streaming::OcclusionProtocol::kShort) {
             EXPECT_GT(p.prepared_return_fits_taken, 0u) << name;
             EXPECT_LE(10 * own, p.local_fits) << name << ": " << own << " of " << p.local_fits;
+          }
+          // The backtests of the bridges an emission decides run on terms
+          // Prepare made (LocalBacktestTermsOf), where it knew the gap's
+          // return: flicker's 1-10 frame gaps (471 of 492), short's
+          // returning on the frame pushed next (15 of 22); not burst's or
+          // long's, seen to return first on the newest frame mid-gap.
+          if (protocol == streaming::OcclusionProtocol::kFlicker ||
+              protocol == streaming::OcclusionProtocol::kShort) {
+            EXPECT_GE(3 * p.local_backtests_prepared, 2 * p.local_backtests)
+                << name << ": " << p.local_backtests_prepared << " of " << p.local_backtests;
           }
         }
       }
