@@ -2097,25 +2097,49 @@ class SessionImpl final : public Session {
     const double wr1 = InterpolateResidual(Predictor::kLocal, z, z, e, z, hh, half)(0);
     const double wv1 = InterpolateResidual(Predictor::kLocal, z, z, z, e, hh, half)(0);
     const double w[5] = {-wv0, wr0 + wv0, wr1 - wv1, wv1, -1.0};
+    MaskOf(nb, m, &backtest_mask_);
     ForEachBacktestSpan(m, t, h, [&](const int64_t* frames) {
       double* b = out->b[out->spans];
       double* mm = out->m[out->spans];
       Vector3d x[5];
       const double* pts[5][kMaxLocalParams];
-      for (int j = 0; j < 5; ++j)
-        if (!KnownAt(m, frames[j], &x[j]) || !LocalPointsAt(nb, frames[j], pts[j])) return false;
-      std::fill(b, b + 3, 0.0);
-      std::fill(mm, mm + 3 * out->params, 0.0);
       for (int j = 0; j < 5; ++j) {
-        LocalDesignMatrix a;
-        Vector3d n1;
-        const bool design = LocalDesignOf(k, pts[j], &a, &n1);
-        const Vector3d y = x[j] - n1;
-        for (int d = 0; d < 3; ++d) b[d] += w[j] * y(d);
-        if (!design) continue;  // LocalPredictOf predicts n_1 there
-        for (int c = 0; c < out->params; ++c)
-          for (int d = 0; d < 3; ++d) mm[3 * c + d] += w[j] * a(d, c);
+        const int64_t n = frames[j];
+        if (InScan(n) && AllObserved(ScanColumn(n), backtest_mask_)) {  // as KnownAt and LocalPointsAt read
+          const int c = ScanColumn(n);
+          x[j] = scan_pos_.col(m).segment<3>(3 * c);
+          for (int i = 0; i < k; ++i) pts[j][i] = scan_pos_.col(nb[static_cast<size_t>(i)]).data() + 3 * c;
+        } else if (!KnownAt(m, n, &x[j]) || !LocalPointsAt(nb, n, pts[j])) {
+          return false;
+        }
       }
+      // The design's columns are differences of the neighbours' points but
+      // the last, so their weighted sums are differences of the points'
+      // weighted sums; a frame whose design is degenerate (n_2 on n_1)
+      // predicts n_1 (LocalPredictOf) and adds to b only.
+      Vector3d sx = Vector3d::Zero(), s1 = Vector3d::Zero(), s1_design = Vector3d::Zero();
+      Vector3d cross = Vector3d::Zero();
+      Vector3d sp[kMaxLocalParams];
+      for (int i = 1; i < k; ++i) sp[i].setZero();
+      for (int j = 0; j < 5; ++j) {
+        const double wj = w[j];
+        const Eigen::Map<const Vector3d> n1(pts[j][0]);
+        sx += wj * x[j];
+        s1 += wj * n1;
+        if (k >= 3) {
+          const Vector3d e1 = Eigen::Map<const Vector3d>(pts[j][1]) - n1;
+          const Vector3d e2 = Eigen::Map<const Vector3d>(pts[j][2]) - n1;
+          const double len = e1.norm();
+          if (!(len > 1e-9)) continue;
+          cross += e1.cross(e2) * (wj / len);
+        }
+        s1_design += wj * n1;
+        for (int i = 1; i < k; ++i) sp[i] += wj * Eigen::Map<const Vector3d>(pts[j][i]);
+      }
+      Eigen::Map<Vector3d> b_map(b);
+      b_map = sx - s1;
+      for (int i = 1; i < k; ++i) Eigen::Map<Vector3d>(mm + 3 * (i - 1)) = sp[i] - s1_design;
+      if (k >= 3) Eigen::Map<Vector3d>(mm + 3 * (out->params - 1)) = cross;
       ++out->spans;
       return true;
     });
@@ -2884,6 +2908,7 @@ class SessionImpl final : public Session {
   std::vector<BacktestTerms> prepared_backtests_;
   int backtests_prepared_ = 0;
   mutable BacktestTerms backtest_scratch_;
+  mutable std::vector<uint64_t> backtest_mask_;  // LocalBacktestTermsOf's: the marker and its neighbours
   int64_t ahead_due_frame_ = -1;  // FitAheadIfDue: the frame whose fits ahead are not done yet ...
   int ahead_due_fits_ = 0;        // ... and the fits that frame made
   std::vector<int> prepare_waiting_;
