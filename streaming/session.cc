@@ -831,6 +831,7 @@ class SessionImpl final : public Session {
     emitted_ = 0;
     model_.reset();
     ready_job_.reset();
+    adopted_before_push_ = false;
     retired_.clear();
     solve_outstanding_ = false;
     next_solve_at_ = opt_.solve_first_frames;
@@ -867,6 +868,7 @@ class SessionImpl final : public Session {
     }
     FitAheadIfDue();
     AdoptIfDue();
+    adopted_before_push_ = false;
     Slot slot;
     slot.in = frame;
     for (int m = 0; m < markers_; ++m) {
@@ -913,6 +915,14 @@ class SessionImpl final : public Session {
   // emission. At lookahead 0 that frame is not here yet: nothing to do.
   void Prepare() override {
     FitAheadIfDue();
+    // A solve due at the next Push is adopted there first thing, before that
+    // frame changes anything (AdoptIfDue): adopted now, the fits are made
+    // with the neighbours it ranks, not dropped and fitted again on the
+    // frame's path (once per solve interval: 1 in 120 frames by default).
+    if (ready_job_ && static_cast<uint64_t>(pushed_) >= ready_job_->adopt_at_frame()) {
+      AdoptIfDue();
+      adopted_before_push_ = true;
+    }
     prepared_.clear();
     backtests_prepared_ = 0;
     const int64_t t = emitted_;
@@ -1034,7 +1044,10 @@ class SessionImpl final : public Session {
   }
 
   std::unique_ptr<WindowSolveJob> TakeWindowSolve() override {
-    if (solve_outstanding_ || ready_job_ || pushed_ < next_solve_at_ || ring_.size() < 2) return nullptr;
+    // A solve Prepare adopted ahead of the next Push counts as still waiting
+    // for it: the next one is taken when it would be without Prepare.
+    if (solve_outstanding_ || ready_job_ || adopted_before_push_ || pushed_ < next_solve_at_ || ring_.size() < 2)
+      return nullptr;
     Snapshot snap;
     SealChunk();
     snap.first = SolveWindowFirst();
@@ -2864,6 +2877,7 @@ class SessionImpl final : public Session {
   uint64_t basis_version_ = 1;     // bumped whenever basis_ or mean_ changes
   uint64_t reference_version_ = 1; // bumped whenever model_ (its reference shape) changes
   std::unique_ptr<Job> ready_job_;
+  bool adopted_before_push_ = false;  // Prepare adopted ready_job_ for the next Push
   std::vector<std::shared_ptr<const void>> retired_;  // for the next job to free (Snapshot::retired)
   bool solve_outstanding_ = false;
   int64_t next_solve_at_ = 0;

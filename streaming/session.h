@@ -354,8 +354,10 @@ class Session {
   // prepared fit's training frames (a marker back after its gap), is added to
   // that fit's sums as a fit adds it without Prepare; a prepared fit that the
   // next frame would make differently (the return it brings changes the
-  // gap's neighbours, a solve adopted meanwhile ranks other neighbours) is
-  // dropped and fitted again. Costs
+  // gap's neighbours) is dropped and fitted again. A window solve due at the
+  // next Push is adopted here, as that Push would adopt it first thing, so
+  // the fits are made with the neighbours it ranks (TakeWindowSolve before
+  // that Push still returns nothing, as without Prepare). Costs
   // what it saves, plus the fits dropped (SessionCounters::prepared_fits,
   // prepared_fits_taken). Nothing to do at lookahead 0.
   virtual void Prepare() {}

@@ -153,8 +153,8 @@ TEST(SessionOnRecording, FramesWithoutGapStartsKeepToTheRefitBudget) {
 // emission dry and puts back everything it changed. So every published value,
 // state, error estimate and flag is the same to the bit as without them, with
 // Prepare, Warm or both, at the 2 s window of the benchmarks and mendd's 10 s,
-// on every protocol, with window solves adopted (which can rank other
-// neighbours between Prepare and the frame), and so are the counters (but
+// on every protocol, with window solves adopted (Prepare adopts one due at the
+// next Push ahead of it), and so are the counters (but
 // `warms`); most fits of `long` and `burst` are taken. At lookahead 0 the next
 // frame is not there yet: nothing prepared or warmed.
 TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
@@ -163,6 +163,7 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
   struct Run {
     std::vector<RepairedFrame> frames;
     SessionCounters counters;
+    SessionCounters before_flush;  // after the last Push (and Prepare, Warm)
   };
   const auto replay = [](const Motion& cut, const SessionOptions& o, bool prepare, bool warm, Run* run) {
     auto session = Session::Create(StreamInfo{"prepare", "", cut.labels, cut.rate_hz, cut.skeleton}, o);
@@ -179,6 +180,7 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
       if (prepare) (*session)->Prepare();
       if (warm) (*session)->Warm();
     }
+    run->before_flush = (*session)->counters();
     out.clear();
     (*session)->Flush(&out);
     for (RepairedFrame& r : out) run->frames.push_back(std::move(r));
@@ -267,12 +269,18 @@ TEST(SessionOnRecording, PreparedFitsAndWarmsLeaveEveryOutputBitForBit) {
           // short's gaps are as long as the lookahead (0.25 s): each returns
           // with the frame that emits its start, whose fit Prepare makes too
           // (SessionCounters::prepared_return_fits). Without those, 20 of
-          // short's 67 fits were made on the frame's path; with them 5.
-          const uint64_t own = p.local_fits - p.prepared_fits_taken - p.prepared_return_fits_taken;
+          // short's 67 fits were made on the frame's path; with them 5, on
+          // the frames where a window solve was adopted (ranking other
+          // neighbours than Prepare saw). Prepare now adopts a solve due at
+          // the next Push itself, so no emission of a pushed frame fits on its
+          // own: every fit is Prepare's, or one ahead (made by Prepare too).
+          // Flush, with no Prepare before its emissions, is left out.
+          const SessionCounters& q = prepared.before_flush;
+          const uint64_t own = q.local_fits - q.prepared_fits_taken - q.prepared_return_fits_taken - q.fits_ahead;
           if (protocol == streaming::OcclusionProtocol::kShort) {
             EXPECT_GT(p.prepared_return_fits_taken, 0u) << name;
-            EXPECT_LE(10 * own, p.local_fits) << name << ": " << own << " of " << p.local_fits;
           }
+          EXPECT_EQ(own, 0u) << name << ": " << own << " of " << q.local_fits;
           // The backtests of the bridges an emission decides run on terms
           // Prepare made (LocalBacktestTermsOf), where it knew the gap's
           // return: flicker's 1-10 frame gaps (471 of 492), short's

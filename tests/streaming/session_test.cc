@@ -579,6 +579,60 @@ TEST(Session, BackgroundSolveAdoptedLateIsCounted) {
   }
 }
 
+// Prepare adopts a solve due at the next Push ahead of it (its fits are then
+// made with the neighbours that solve ranks). A caller that also asks for a
+// solve between Prepare and the next Push gets one exactly when it would
+// without Prepare, also where a solve is taken as often as one is adopted
+// (solve interval <= adopt delay): same solves, same output to the bit.
+TEST(Session, SolveAdoptedByPrepareKeepsTheSolveSchedule) {
+  Motion motion = RigidBodies(400, 6, 120.0, 12);
+  auto cut = CutOcclusions(motion.observed, 120.0, OcclusionProtocol::kFlicker, 5);
+  ASSERT_TRUE(cut.ok());
+  motion.observed = *cut;
+  SessionOptions o = Options(12);
+  o.solve_first_frames = 30;
+  o.solve_interval_frames = 10;
+  o.solve_adopt_delay_frames = 10;
+  struct Run {
+    std::vector<RepairedFrame> frames;
+    std::vector<int> taken_at;  // frames after which a solve was taken
+    SessionCounters counters;
+  };
+  const auto replay = [&](bool prepare, Run* run) {
+    auto session = Session::Create(StreamInfo{"s", "", motion.labels, 120.0, {}}, o);
+    ASSERT_TRUE(session.ok());
+    std::vector<RepairedFrame> out;
+    const auto take = [&](int f) {
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+        run->taken_at.push_back(f);
+      }
+    };
+    for (int f = 0; f < motion.frame_count(); ++f) {
+      out.clear();
+      ASSERT_TRUE((*session)->Push(motion.FrameAt(f), &out).ok());
+      for (RepairedFrame& r : out) run->frames.push_back(std::move(r));
+      if (prepare) (*session)->Prepare();
+      take(f);
+    }
+    run->counters = (*session)->counters();
+  };
+  Run plain, prepared;
+  ASSERT_NO_FATAL_FAILURE(replay(false, &plain));
+  ASSERT_NO_FATAL_FAILURE(replay(true, &prepared));
+  EXPECT_EQ(prepared.taken_at, plain.taken_at);
+  EXPECT_GE(plain.taken_at.size(), 10u);
+  EXPECT_EQ(prepared.counters.solves_adopted, plain.counters.solves_adopted);
+  EXPECT_EQ(prepared.counters.solves_late, 0u);
+  EXPECT_GT(prepared.counters.prepared_fits_taken, 0u);
+  ASSERT_EQ(prepared.frames.size(), plain.frames.size());
+  for (size_t i = 0; i < plain.frames.size(); ++i) {
+    EXPECT_EQ(prepared.frames[i].position_mm, plain.frames[i].position_mm) << "frame " << i;
+    EXPECT_EQ(prepared.frames[i].state, plain.frames[i].state) << "frame " << i;
+  }
+}
+
 TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
   Motion truth = RigidBodies(600, 4, 120.0, 12);
   Motion input = truth;
