@@ -524,6 +524,10 @@ constexpr int kPreparedBacktests = 8;
 // The local model's backtest of marker m at t over h-frame spans, as a
 // function of its coefficients (SessionImpl::LocalBacktestTermsOf): span s
 // misses by |b[s] - M[s] c|, M[s] 3 x params column-major in m[s].
+// Prepare's also hold the rest of the bridge's decision that it can make
+// before the emission (SessionImpl::PrepareBridgeMisses): plain
+// interpolation's backtest over the same spans, and its miss for the
+// neighbours over the span to the return.
 struct BacktestTerms {
   int marker = -1;
   int64_t t = -1, h = 0;
@@ -532,6 +536,8 @@ struct BacktestTerms {
   int spans = 0;
   double b[kBacktestSamples][3];
   double m[kBacktestSamples][3 * kMaxLocalParams];
+  bool have_plain_then = false, have_plain_now = false;
+  double plain_then = 0, plain_now = 0;
 };
 
 // The design of the local model from its neighbours' points: pts[i] points
@@ -975,8 +981,11 @@ class SessionImpl final : public Session {
       // that backtest, which need the model's neighbours only, are made now
       // (LocalBacktestTermsOf); the emission applies its model to them.
       if (back >= 0 && bridge_nb && (gap_start || tr.decided_back != back) &&
-          backtests_prepared_ < kPreparedBacktests)
-        LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &prepared_backtests_[backtests_prepared_++]);
+          backtests_prepared_ < kPreparedBacktests) {
+        BacktestTerms& bt = prepared_backtests_[backtests_prepared_++];
+        LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &bt);
+        PrepareBridgeMisses(back, &bt);
+      }
       if (!guess_return) continue;
       const Frame& newest = At(pushed_ - 1).in;
       return_usable_.resize(static_cast<size_t>(markers_));
@@ -1001,8 +1010,11 @@ class SessionImpl final : public Session {
         return_nb = plan.step == FitStep::kFit ? &rnb : (tr.local.valid ? &tr.local.neighbours : nullptr);
       }
       // And the backtest of the bridge that return starts.
-      if (return_nb && backtests_prepared_ < kPreparedBacktests)
-        LocalBacktestTermsOf(m, *return_nb, t, pushed_ - (t - 1), &prepared_backtests_[backtests_prepared_++]);
+      if (return_nb && backtests_prepared_ < kPreparedBacktests) {
+        BacktestTerms& bt = prepared_backtests_[backtests_prepared_++];
+        LocalBacktestTermsOf(m, *return_nb, t, pushed_ - (t - 1), &bt);
+        PrepareBridgeMisses(pushed_, &bt);
+      }
     }
   }
 
@@ -2042,11 +2054,10 @@ class SessionImpl final : public Session {
   // (InterpolateResidual), and measure the miss.
   // Returns the mean miss (mm), or +inf without enough spans.
   // The local model's (kLocal) is LocalBacktestMiss on the terms of its
-  // neighbours (LocalBacktestTermsOf, or Prepare's of the same key).
+  // neighbours (LocalBacktestTermsOf; FillMarker takes Prepare's of the same
+  // key instead where there are some).
   double Backtest(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t h) const {
     if (p == Predictor::kLocal) {
-      if (const BacktestTerms* kept = FindBacktestTerms(m, lm.neighbours, t, h))
-        return LocalBacktestMiss(*kept, lm);
       LocalBacktestTermsOf(m, lm.neighbours, t, h, &backtest_scratch_);
       return LocalBacktestMiss(backtest_scratch_, lm);
     }
@@ -2097,6 +2108,7 @@ class SessionImpl final : public Session {
     out->h = h;
     out->neighbours = nb;
     out->spans = 0;
+    out->have_plain_then = out->have_plain_now = false;
     const int k = static_cast<int>(nb.size());
     out->params = (k - 1) + (k >= 3 ? 1 : 0);
     if (k < 1 || k > kMaxLocalParams) return;
@@ -2170,6 +2182,20 @@ class SessionImpl final : public Session {
       sum += std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
     }
     return sum / bt.spans;
+  }
+
+  // The plain misses of the bridge of bt's marker from bt.t - 1 to its
+  // return at `back` (bt.t - 1 + bt.h), as the emission of bt.t measures them
+  // with a local model of bt's neighbours (FillMarker): plain interpolation's
+  // backtest, which reads the marker's own frames before bt.t only; and its
+  // miss for the neighbours over the span (PlainMissNow), which also reads
+  // the frame after the return, so only where that frame is already pushed
+  // (not for a return on the frame pushed next, nor on the newest frame).
+  void PrepareBridgeMisses(int64_t back, BacktestTerms* bt) const {
+    bt->plain_then = Backtest(Predictor::kNone, LocalModel(), bt->marker, bt->t, bt->h);
+    bt->have_plain_then = true;
+    bt->have_plain_now = back + 1 < pushed_;
+    if (bt->have_plain_now) bt->plain_now = PlainMissNow(bt->neighbours, bt->t, back);
   }
 
   const BacktestTerms* FindBacktestTerms(int m, const std::vector<int>& nb, int64_t t, int64_t h) const {
@@ -2639,18 +2665,26 @@ class SessionImpl final : public Session {
         const Predictor decided_for = have_guided ? choice : Predictor::kHold;
         if (tr.decided_back != back || tr.predictor != decided_for || gap_start) {
           const int64_t h = back - (t - 1);
+          // Prepare's backtest terms of this bridge, and its plain misses
+          // (PrepareBridgeMisses), where it made them.
+          const BacktestTerms* kept = nullptr;
           if (have_guided && choice == Predictor::kLocal) {
             ++counters_.local_backtests;
-            if (FindBacktestTerms(m, lm.neighbours, t, h)) ++counters_.local_backtests_prepared;
+            kept = FindBacktestTerms(m, lm.neighbours, t, h);
+            if (kept) ++counters_.local_backtests_prepared;
           }
-          tr.model_miss = have_guided ? Backtest(choice, lm, m, t, h) : std::numeric_limits<double>::infinity();
+          tr.model_miss = !have_guided ? std::numeric_limits<double>::infinity()
+                          : kept       ? LocalBacktestMiss(*kept, lm)
+                                       : Backtest(choice, lm, m, t, h);
           std::vector<int> probe_markers;
           if (have_guided && choice == Predictor::kLocal)
             probe_markers = lm.neighbours;
           else
             NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
-          const double plain_then = Backtest(Predictor::kNone, lm, m, t, h);
-          const double plain_now = PlainMissNow(probe_markers, t, back);
+          const double plain_then =
+              kept && kept->have_plain_then ? kept->plain_then : Backtest(Predictor::kNone, lm, m, t, h);
+          const double plain_now =
+              kept && kept->have_plain_now ? kept->plain_now : PlainMissNow(probe_markers, t, back);
           tr.plain_miss = std::max(plain_then, plain_now);
           tr.plain_now = plain_now;
           // A span harder to interpolate than the marker's own history

@@ -633,6 +633,60 @@ TEST(Session, SolveAdoptedByPrepareKeepsTheSolveSchedule) {
   }
 }
 
+// Prepare makes the bridges' backtests and plain misses ahead where the
+// frames they read are already pushed. Those of a gap whose return is the
+// newest frame (the plain miss of the neighbours reads the frame after the
+// return, not there yet), the frame pushed next, or later, are where that
+// goes wrong first: gaps of every length around the lookahead, starting on
+// every marker at other frames, give the same output to the bit with
+// Prepare as without, and most of their bridges take Prepare's terms.
+TEST(Session, PreparedBridgesOfGapsAroundTheLookaheadLeaveTheOutputBitForBit) {
+  constexpr int kLookahead = 12;
+  Motion truth = RigidBodies(700, 6, 120.0, 13);
+  Motion input = truth;
+  int start = 150;
+  for (int len = kLookahead - 3; len <= kLookahead + 3; ++len) {
+    for (int m = 0; m < input.marker_count(); m += 5) {
+      for (int f = start; f < start + len; ++f) input.observed(f, m) = false;
+    }
+    start += len + 40;
+  }
+  SessionOptions o = Options(kLookahead);
+  o.solve_first_frames = 60;
+  const auto replay = [&](bool prepare, std::vector<RepairedFrame>* frames, SessionCounters* counters) {
+    auto session = Session::Create(StreamInfo{"s", "", input.labels, 120.0, {}}, o);
+    ASSERT_TRUE(session.ok());
+    std::vector<RepairedFrame> out;
+    for (int f = 0; f < input.frame_count(); ++f) {
+      out.clear();
+      ASSERT_TRUE((*session)->Push(input.FrameAt(f), &out).ok());
+      for (RepairedFrame& r : out) frames->push_back(std::move(r));
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+      if (prepare) (*session)->Prepare();
+    }
+    *counters = (*session)->counters();
+  };
+  std::vector<RepairedFrame> plain, prepared;
+  SessionCounters plain_counters, prepared_counters;
+  ASSERT_NO_FATAL_FAILURE(replay(false, &plain, &plain_counters));
+  ASSERT_NO_FATAL_FAILURE(replay(true, &prepared, &prepared_counters));
+  ASSERT_EQ(prepared.size(), plain.size());
+  int differ = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    const bool same = prepared[i].position_mm == plain[i].position_mm && prepared[i].state == plain[i].state &&
+                      prepared[i].error_mm == plain[i].error_mm;
+    differ += same ? 0 : 1;
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_GT(plain_counters.local_backtests, 20u);
+  EXPECT_EQ(prepared_counters.local_backtests, plain_counters.local_backtests);
+  EXPECT_GE(2 * prepared_counters.local_backtests_prepared, prepared_counters.local_backtests)
+      << prepared_counters.local_backtests_prepared << " of " << prepared_counters.local_backtests;
+}
+
 TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
   Motion truth = RigidBodies(600, 4, 120.0, 12);
   Motion input = truth;
