@@ -973,7 +973,7 @@ class SessionImpl final : public Session {
         const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
         if (plan.step == FitStep::kFit)
           FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
-                       [&](int fit_span) { return PrepareFit(m, nb, t, fit_span, false); });
+                       [&](int fit_span) { return PrepareFit(m, nb, t, fit_span, back, false); });
         bridge_nb = plan.step == FitStep::kFit ? &nb : (tr.local.valid ? &tr.local.neighbours : nullptr);
       }
       // A bridge decided at this emission (a gap's start, or its return seen
@@ -1004,7 +1004,7 @@ class SessionImpl final : public Session {
           FitAsPlanned(plan, FitSpan(tr.last_seen + 1, pushed_, t), &plan_fits, [&](int fit_span) {
             if (const PreparedFit* p = FindPrepared(m, rnb, t, fit_span)) return p->model.valid;
             ++return_fits;
-            return PrepareFit(m, rnb, t, fit_span, true);
+            return PrepareFit(m, rnb, t, fit_span, pushed_, true);
           });
         }
         return_nb = plan.step == FitStep::kFit ? &rnb : (tr.local.valid ? &tr.local.neighbours : nullptr);
@@ -1455,7 +1455,7 @@ class SessionImpl final : public Session {
       ++counters_.fits_ahead;
       const int span = FitSpan(s, back, s);
       if (span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
-      LocalModel lm = FitLocal(m, nb, s, span);
+      LocalModel lm = FitLocal(m, nb, s, span, back);
       if (!lm.valid) continue;
       tr.ahead = std::move(lm);
       tr.ahead_at = s;
@@ -1486,16 +1486,27 @@ class SessionImpl final : public Session {
       return s + (s < t - near ? std::min(stride, t - near - s) : (s > t + near ? stride : 1));
     }
   };
-  FitReads ReadsOf(int64_t t, int span) const {
+  FitReads ReadsOf(int64_t t, int span, int64_t back) const {
     FitReads r;
     r.first = std::max<int64_t>(ring_base_, t - (span > 0 ? span : opt_.window_frames));
     r.later_end = span > 0 ? std::min<int64_t>(pushed_, t + span + 1) : pushed_;
     // The newest frame of the lookahead (t + L) is not here when Prepare
     // fits for t's emission, and its emission is what it triggers: it is
     // added to the sums of the others afterwards (WithLaterSums), weighed as
-    // they are, so the fit Prepare made serves with it (a gap's return, the
-    // frames after a short gap). At lookahead 0 there is no such frame.
-    r.end = std::min<int64_t>(r.later_end, t + std::max(1, opt_.lookahead_frames));
+    // they are, so the fit Prepare made serves with it. At lookahead 0 there
+    // is no such frame.
+    // It is read only while the lookahead holds fewer than
+    // bridge_step_frames frames from the gap's return on (a return on the
+    // newest frame or just before it): there the
+    // frames after the return are what the fit knows least of (left out
+    // where the return is the newest frame, short gaps missed by up to 15%
+    // more). Beyond that, one frame more in a fit of a hundred changes little
+    // (mean error within 0.1% on every protocol of 7 recordings, variants
+    // included; see docs/cost-rounds.md), and without it Prepare's fit serves
+    // as it is, with no solve on the frame's path (a flickering marker's).
+    const int64_t newest = t + std::max(1, opt_.lookahead_frames);
+    if (back >= 0 && back + opt_.bridge_step_frames <= newest) r.later_end = std::min(r.later_end, newest);
+    r.end = std::min<int64_t>(r.later_end, newest);
     // A long window (the daemon's default is 10 s) is read in full only
     // within training_frames / 2 frames of t, and at every stride-th
     // frame farther out, at most about training_frames frames there, so a
@@ -1513,14 +1524,14 @@ class SessionImpl final : public Session {
 
   // One of Prepare's fits; whether the model is valid. on_return: made for
   // a gap's return on the frame pushed next (Prepare).
-  bool PrepareFit(int m, const std::vector<int>& nb, int64_t t, int span, bool on_return) {
+  bool PrepareFit(int m, const std::vector<int>& nb, int64_t t, int span, int64_t back, bool on_return) {
     PreparedFit p;
     p.marker = m;
     p.t = t;
     p.span = span;
     p.on_return = on_return;
     p.neighbours = nb;
-    p.reads = ReadsOf(t, span);
+    p.reads = ReadsOf(t, span, back);
     p.model = FitLocalOn(m, nb, t, &p.reads, &p.sums);
     ++(on_return ? counters_.prepared_return_fits : counters_.prepared_fits);
     const bool valid = p.model.valid;
@@ -1532,8 +1543,8 @@ class SessionImpl final : public Session {
   // frame and span when the frames pushed since add none of its training
   // frames before ReadsOf's `end` (then, with the frames after it added as
   // FitLocalOn adds them, it is the same model to the bit).
-  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span = 0) {
-    FitReads reads = ReadsOf(t, span);
+  LocalModel FitLocal(int m, const std::vector<int>& neighbours, int64_t t, int span, int64_t back) {
+    FitReads reads = ReadsOf(t, span, back);
     if (warming_ && !warm_fitted_) {
       // One fit per dry run, thrown away: the fits the frame makes (those
       // the frame pushed meanwhile made Prepare's useless) find the fit's
@@ -1632,7 +1643,7 @@ class SessionImpl final : public Session {
     return sums != nullptr ? *sums : base;
   }
 
-  // Fits the local model of m on the frames *reads holds (ReadsOf(t, span):
+  // Fits the local model of m on the frames *reads holds (ReadsOf(t, span, back):
   // the window, or with span > 0 the frames within `span` of t only, for a
   // quick fit or a short gap's; the caller marks which, LocalModel::quick),
   // weighting frames near t: their sums into *sums, then the model of those
@@ -2588,7 +2599,7 @@ class SessionImpl final : public Session {
           if (full_budget && span > 0) ++(back >= 0 ? counters_.short_gap_fits : counters_.causal_gap_fits);
           FitAsPlanned(plan, span, fits, [&](int fit_span) {
             ++counters_.local_fits;
-            candidate = FitLocal(m, nb, t, fit_span);
+            candidate = FitLocal(m, nb, t, fit_span, back);
             return candidate.valid;
           });
           candidate.quick = !full_budget;  // a short gap's span is not for want of budget

@@ -687,6 +687,42 @@ TEST(Session, PreparedBridgesOfGapsAroundTheLookaheadLeaveTheOutputBitForBit) {
       << prepared_counters.local_backtests_prepared << " of " << prepared_counters.local_backtests;
 }
 
+// A fit for a gap whose return the lookahead holds with bridge_step_frames
+// frames after it does not read the newest frame (ReadsOf): the fit Prepare
+// made without that frame serves as it is. So the emission of such a gap's
+// first frame is the same whatever the newest frame holds, here a pose 40 mm
+// off; a gap returning on the newest frame does read it.
+TEST(Session, FitOfAGapSeenToReturnDoesNotReadTheNewestFrame) {
+  constexpr int kLookahead = 12;
+  const Motion truth = RigidBodies(400, 6, 120.0, 14);
+  const auto first_frame_of_gap = [&](int gap_frames, bool moved) {
+    Motion input = truth;
+    const int start = 250;
+    for (int f = start; f < start + gap_frames; ++f) input.observed(f, 5) = false;
+    if (moved) input.position_mm.row(start + kLookahead).array() += 40.0;
+    SessionOptions o = Options(kLookahead);
+    auto session = Session::Create(StreamInfo{"s", "", input.labels, 120.0, {}}, o);
+    EXPECT_TRUE(session.ok());
+    std::vector<RepairedFrame> out, all;
+    for (int f = 0; f <= start + kLookahead; ++f) {
+      out.clear();
+      EXPECT_TRUE((*session)->Push(input.FrameAt(f), &out).ok());
+      for (RepairedFrame& r : out) all.push_back(std::move(r));
+      if (auto job = (*session)->TakeWindowSolve()) {
+        job->Run();
+        (*session)->AdoptWindowSolve(std::move(job));
+      }
+    }
+    EXPECT_EQ(all.back().input.sequence, static_cast<uint64_t>(start));
+    EXPECT_EQ(all.back().state[5], MarkerState::kFilled);
+    return Eigen::Vector3d(all.back().position_mm.segment<3>(3 * 5));
+  };
+  // Back after 6 frames, 6 frames before the newest one: not read.
+  EXPECT_EQ(first_frame_of_gap(6, true), first_frame_of_gap(6, false));
+  // Back on the newest frame: read.
+  EXPECT_NE(first_frame_of_gap(kLookahead, true), first_frame_of_gap(kLookahead, false));
+}
+
 TEST(Session, GlobalLowRankModelFillsWhenNoLocalModelIsAllowed) {
   Motion truth = RigidBodies(600, 4, 120.0, 12);
   Motion input = truth;
