@@ -962,7 +962,8 @@ class SessionImpl final : public Session {
       // the guesses would cost, a fit on every frame of a long gap.
       const bool guess_return = next_emits && back < 0 && gap_start;
       if (guess_return) return_grants_ = prepare_grants_;
-      std::vector<int> nb = GapNeighbours(m, t, back, &prepare_usable_);
+      std::vector<int>& nb = prepare_nb_;
+      GapNeighbours(m, t, back, &prepare_usable_, &nb);
       // An adopted model fitted ahead is current: no fit.
       const int fits_before = fits;
       // The neighbours of the model the emission bridges the gap with.
@@ -990,7 +991,8 @@ class SessionImpl final : public Session {
       const Frame& newest = At(pushed_ - 1).in;
       return_usable_.resize(static_cast<size_t>(markers_));
       for (int k = 0; k < markers_; ++k) return_usable_[k] = in.observed[k] && newest.observed[k];
-      std::vector<int> rnb = ChooseNeighbours(m, return_usable_);
+      std::vector<int>& rnb = return_nb_;
+      ChooseNeighbours(m, return_usable_, &rnb);
       const std::vector<int>* return_nb = nullptr;
       if (AheadUsable(tr, t, gap_start, return_usable_)) {
         return_nb = &tr.ahead.neighbours;
@@ -1351,13 +1353,14 @@ class SessionImpl final : public Session {
   // The neighbours m is modelled from when missing at t: seen at t and where
   // it returns (back >= 0), so the model can bridge the whole gap. `usable`:
   // the markers seen at both.
-  std::vector<int> GapNeighbours(int m, int64_t t, int64_t back, std::vector<uint8_t>* usable) const {
+  // Into *nb; both scratch vectors keep their allocations.
+  void GapNeighbours(int m, int64_t t, int64_t back, std::vector<uint8_t>* usable, std::vector<int>* nb) const {
     *usable = At(t).in.observed;
     if (back >= 0) {
       const Frame& ret = At(back).in;
       for (int k = 0; k < markers_; ++k) (*usable)[k] = (*usable)[k] && ret.observed[k];
     }
-    return ChooseNeighbours(m, *usable);
+    ChooseNeighbours(m, *usable, nb);
   }
 
   // The track's local model is of neighbours nb and fitted less than the
@@ -1447,7 +1450,8 @@ class SessionImpl final : public Session {
       if (!seen_until) continue;
       const int64_t back = ReturnAfter(m, s);
       if (FitsNoModel(s, back)) continue;
-      const std::vector<int> nb = GapNeighbours(m, s, back, &usable);
+      std::vector<int>& nb = ahead_nb_;
+      GapNeighbours(m, s, back, &usable, &nb);
       if (nb.size() < 3) continue;
       if (Current(tr, nb, s) && !tr.local.quick) continue;  // its first frame will reuse the model
       ++fits;
@@ -1462,16 +1466,15 @@ class SessionImpl final : public Session {
     }
   }
 
-  std::vector<int> ChooseNeighbours(int m, const std::vector<uint8_t>& visible) const {
-    std::vector<int> out;
-    if (!model_) return out;
-    out.reserve(static_cast<size_t>(opt_.neighbours));
+  void ChooseNeighbours(int m, const std::vector<uint8_t>& visible, std::vector<int>* out) const {
+    out->clear();
+    if (!model_) return;
+    out->reserve(static_cast<size_t>(opt_.neighbours));
     for (int o : model_->rankings[m]) {
       if (!visible[o]) continue;
-      out.push_back(o);
-      if (static_cast<int>(out.size()) >= opt_.neighbours) break;
+      out->push_back(o);
+      if (static_cast<int>(out->size()) >= opt_.neighbours) break;
     }
-    return out;
   }
 
   // The frames a fit reads (FitLocalOn): from `first`, every frame within
@@ -2565,8 +2568,9 @@ class SessionImpl final : public Session {
     bool waited = false;  // for the refit budget (RefitWaits)
     LocalModel candidate;
     if (opt_.method == SessionMethod::kLocal && model_) {
-      std::vector<uint8_t> usable;
-      std::vector<int> nb = GapNeighbours(m, t, back, &usable);
+      std::vector<uint8_t>& usable = fill_usable_;
+      std::vector<int>& nb = fill_nb_;
+      GapNeighbours(m, t, back, &usable, &nb);
       if (AheadUsable(tr, t, gap_start, usable)) {
         nb = tr.ahead.neighbours;
         tr.local = std::move(tr.ahead);
@@ -2982,6 +2986,10 @@ class SessionImpl final : public Session {
   std::vector<RepairedFrame> warm_out_;
   RefitGrants prepare_grants_;
   std::vector<uint8_t> prepare_usable_;
+  std::vector<int> prepare_nb_, return_nb_;  // Prepare's neighbours, for the gap as seen and for its return
+  std::vector<int> ahead_nb_;                // FitAhead's
+  std::vector<uint8_t> fill_usable_;         // FillMarker's ...
+  std::vector<int> fill_nb_;                 // ... (scratch, for their allocations)
   RefitGrants return_grants_;           // Prepare's, for a gap's return on the frame pushed next ...
   std::vector<uint8_t> return_usable_;  // ... and the markers it guesses usable then
   SessionCounters counters_;
