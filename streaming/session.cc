@@ -778,6 +778,15 @@ struct Track {
     Vector3d r[5];
   };
   mutable PublishedRun published_run[2];
+  // The residual of the local model of version `version` at `frame`, where a
+  // prediction read it (FillMarker, 2b): the next frame's prediction reads it
+  // again for its step, and published values do not change. frame -1: none.
+  struct PredictedResidual {
+    int64_t frame = -1;
+    uint64_t version = 0;
+    Vector3d r = Vector3d::Zero();
+  };
+  PredictedResidual predicted_r0;
 };
 
 // The refit budget of one frame (GrantRefits, RefitWaits): which markers hold
@@ -2763,7 +2772,19 @@ class SessionImpl final : public Session {
       // with its nearest neighbours.
       Vector3d r0, r0m, pt;
       if (choice != Predictor::kNone && ResidualAt(choice, lm, m, t - 1, &r0) && PredictAt(choice, lm, m, t, &pt)) {
-        const Vector3d v0 = ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
+        // The local model's residual at t - 2 is the one the last frame's
+        // prediction read at its t - 1, where it did so with this model.
+        Track::PredictedResidual& kept = tr.predicted_r0;
+        const bool have_kept =
+            choice == Predictor::kLocal && kept.frame == t - 2 && kept.version == tr.local_version;
+        if (have_kept) r0m = kept.r;
+        const Vector3d v0 =
+            have_kept || ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
+        if (choice == Predictor::kLocal) {
+          kept.frame = t - 1;
+          kept.version = tr.local_version;
+          kept.r = r0;
+        }
         value = pt + offset_keep_ * (r0 + 0.5 * v0);
         // The local model's residual, scaled by how far it extrapolates: a
         // miss grows with the distance (sqrt of the leverage) from the
