@@ -690,8 +690,9 @@ TEST(Session, PreparedBridgesOfGapsAroundTheLookaheadLeaveTheOutputBitForBit) {
 // A fit for a gap whose return the lookahead holds with bridge_step_frames
 // frames after it does not read the newest frame (ReadsOf): the fit Prepare
 // made without that frame serves as it is. So the emission of such a gap's
-// first frame is the same whatever the newest frame holds, here a pose 40 mm
-// off; a gap returning on the newest frame does read it.
+// first frame is the same whatever the newest frame holds, here another pose
+// (every marker moved by its own 10-60 mm); a gap returning on the newest
+// frame does read it.
 TEST(Session, FitOfAGapSeenToReturnDoesNotReadTheNewestFrame) {
   constexpr int kLookahead = 12;
   const Motion truth = RigidBodies(400, 6, 120.0, 14);
@@ -699,7 +700,11 @@ TEST(Session, FitOfAGapSeenToReturnDoesNotReadTheNewestFrame) {
     Motion input = truth;
     const int start = 250;
     for (int f = start; f < start + gap_frames; ++f) input.observed(f, 5) = false;
-    if (moved) input.position_mm.row(start + kLookahead).array() += 40.0;
+    if (moved) {
+      for (int k = 0; k < input.marker_count(); ++k)
+        input.position_mm.block<1, 3>(start + kLookahead, 3 * k) +=
+            Eigen::RowVector3d(10.0 + 2.0 * k, -5.0 - k, 3.0 * (k % 4));
+    }
     SessionOptions o = Options(kLookahead);
     auto session = Session::Create(StreamInfo{"s", "", input.labels, 120.0, {}}, o);
     EXPECT_TRUE(session.ok());
