@@ -499,18 +499,27 @@ void StreamProcessor::FlushSession(int64_t now_ns, Deltas* deltas) {
     if (!in_session_.empty()) SessionFailed("no session", now_ns, deltas);
     return;
   }
-  ready_.clear();
-  const int64_t t0 = SteadyNowNs();
-  try {
-    session_->Flush(&ready_);
-  } catch (const std::exception& e) {
-    SessionFailed(std::string("Flush threw: ") + e.what(), now_ns, deltas);
-    return;
-  } catch (...) {
-    SessionFailed("Flush threw", now_ns, deltas);
-    return;
+  // One frame at a time, each published as it comes and timed on its own: the
+  // first held frame goes out after one frame's work, not the lookahead's, and
+  // each frame's fill_ns is its own (a whole flush's time on every frame it
+  // released was 3.7% of a 810-frame stream at lookahead 30: mend bench's p99).
+  // Bounded: a session that says it holds more than it was given is broken.
+  bool more = true;
+  const size_t held = in_session_.size();
+  for (size_t calls = 0; more && calls <= held; ++calls) {
+    ready_.clear();
+    const int64_t t0 = SteadyNowNs();
+    try {
+      more = session_->FlushOne(&ready_);
+    } catch (const std::exception& e) {
+      SessionFailed(std::string("Flush threw: ") + e.what(), now_ns, deltas);
+      return;
+    } catch (...) {
+      SessionFailed("Flush threw", now_ns, deltas);
+      return;
+    }
+    Emit(&ready_, SteadyNowNs() - t0, now_ns, deltas);
   }
-  Emit(&ready_, SteadyNowNs() - t0, now_ns, deltas);
   if (!in_session_.empty()) SessionFailed("Flush kept frames back", now_ns, deltas);
 }
 

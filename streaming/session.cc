@@ -1062,8 +1062,15 @@ class SessionImpl final : public Session {
   }
 
   void Flush(std::vector<RepairedFrame>* ready) override {
-    while (emitted_ < pushed_) Emit(ready);
+    while (FlushOne(ready)) {
+    }
+  }
+
+  bool FlushOne(std::vector<RepairedFrame>* ready) override {
+    if (emitted_ < pushed_) Emit(ready);
+    if (emitted_ < pushed_) return true;
     Trim();
+    return false;
   }
 
   std::unique_ptr<WindowSolveJob> TakeWindowSolve() override {

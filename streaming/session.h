@@ -373,6 +373,15 @@ class Session {
   virtual void Warm() {}
   // End of stream: publishes every held frame (their lookahead is what exists).
   virtual void Flush(std::vector<RepairedFrame>* ready) = 0;
+  // Flush one frame at a time: publishes the oldest held frame, if any, and
+  // returns whether frames are still held. Calling it until it returns false
+  // is Flush, to the bit; a caller that publishes each frame as it comes
+  // hands the first one on after one frame's work instead of the lookahead's
+  // (and can time each frame's work). The default flushes all at once.
+  virtual bool FlushOne(std::vector<RepairedFrame>* ready) {
+    Flush(ready);
+    return false;
+  }
   // Forgets everything (models, window, pending frames are dropped: the caller
   // flushes first if it wants them).
   virtual void Reset() = 0;

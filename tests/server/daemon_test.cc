@@ -412,6 +412,7 @@ class GatedSession : public streaming::Session {
     return inner_->Push(frame, ready);
   }
   void Flush(std::vector<streaming::RepairedFrame>* ready) override { inner_->Flush(ready); }
+  bool FlushOne(std::vector<streaming::RepairedFrame>* ready) override { return inner_->FlushOne(ready); }
   void Reset() override { inner_->Reset(); }
   std::unique_ptr<streaming::WindowSolveJob> TakeWindowSolve() override { return inner_->TakeWindowSolve(); }
   void AdoptWindowSolve(std::unique_ptr<streaming::WindowSolveJob> job) override {

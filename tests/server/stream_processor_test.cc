@@ -322,6 +322,71 @@ TEST(StreamProcessor, ShutdownFlushesHeldFrames) {
   EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kEnded)->reason, "shutdown");
 }
 
+// The engine's session, except that each FlushOne notes how many frames the
+// sink had been handed when it was called.
+class FlushWatchingSession : public streaming::Session {
+ public:
+  FlushWatchingSession(std::unique_ptr<streaming::Session> inner, const RecordingSink* sink,
+                       std::vector<size_t>* published_at_flush)
+      : inner_(std::move(inner)), sink_(sink), published_at_flush_(published_at_flush) {}
+  Status Push(const Frame& frame, std::vector<RepairedFrame>* ready) override {
+    return inner_->Push(frame, ready);
+  }
+  void Flush(std::vector<RepairedFrame>* ready) override { inner_->Flush(ready); }
+  bool FlushOne(std::vector<RepairedFrame>* ready) override {
+    published_at_flush_->push_back(sink_->FrameSequences().size());
+    return inner_->FlushOne(ready);
+  }
+  void Reset() override { inner_->Reset(); }
+  std::unique_ptr<streaming::WindowSolveJob> TakeWindowSolve() override { return inner_->TakeWindowSolve(); }
+  void AdoptWindowSolve(std::unique_ptr<streaming::WindowSolveJob> job) override {
+    inner_->AdoptWindowSolve(std::move(job));
+  }
+  const streaming::SessionCounters& counters() const override { return inner_->counters(); }
+  const StreamInfo& info() const override { return inner_->info(); }
+  const streaming::SessionOptions& options() const override { return inner_->options(); }
+  int pending_frames() const override { return inner_->pending_frames(); }
+
+ private:
+  std::unique_ptr<streaming::Session> inner_;
+  const RecordingSink* sink_;
+  std::vector<size_t>* published_at_flush_;
+};
+
+// At the end of a stream the held frames go out one at a time, each handed to
+// the publisher before the next is filled (so the first waits one frame's
+// work, not the lookahead's, and each frame's fill time is its own), in order,
+// each saying how many frames were still held behind it.
+TEST(StreamProcessor, AnEndPublishesEachHeldFrameBeforeFillingTheNext) {
+  std::vector<size_t> published_at_flush;
+  const RecordingSink* sink = nullptr;
+  SessionFactory factory = [&](const StreamInfo& info, const streaming::SessionOptions& options)
+      -> Result<std::unique_ptr<streaming::Session>> {
+    auto inner = DefaultSessionFactory()(info, options);
+    if (!inner.ok()) return inner.status();
+    return std::unique_ptr<streaming::Session>(
+        new FlushWatchingSession(std::move(*inner), sink, &published_at_flush));
+  };
+  Fixture fx(Options(100.0), factory);  // 10 frames at 100 Hz
+  sink = &fx.sink;
+  fx.processor.OnDescription(Description(1), 0);
+  for (uint64_t q = 0; q < 50; ++q) fx.processor.OnFrame(MakeFrame(q), 0);
+  ASSERT_EQ(fx.sink.FrameSequences().size(), 40u);
+  fx.processor.OnEnd(1, 49, 0);
+  std::vector<uint64_t> expect(50);
+  for (uint64_t q = 0; q < 50; ++q) expect[q] = q;
+  EXPECT_EQ(fx.sink.FrameSequences(), expect);
+  // 10 calls, each releasing one frame (the tenth says nothing more is held):
+  // the first with 40 frames out, each later one after the frame before went out.
+  std::vector<size_t> want;
+  for (size_t k = 40; k < 50; ++k) want.push_back(k);
+  EXPECT_EQ(published_at_flush, want);
+  std::vector<uint32_t> held;
+  for (const auto& m : fx.sink.messages)
+    if (m.kind == OutboundMessage::Kind::kFrame && m.frame.input.sequence >= 40) held.push_back(m.held_frames);
+  EXPECT_EQ(held, (std::vector<uint32_t>{9, 8, 7, 6, 5, 4, 3, 2, 1, 0}));
+}
+
 // A client that has seen StreamEnded may act on the status at once (the
 // daemon forgets ended streams to make room for new ones), so the status must
 // already show the end, with every frame of the epoch counted once.
