@@ -275,7 +275,8 @@ Status FromWireRepaired(const mend::v1::RepairedFrame& f, PublishedFrame* out,
   out->send_time_ns = f.send_time_ns();
   const mend::v1::Timing& t = f.timing();
   out->timing = {t.receive_time_ns(), t.publish_time_ns(), t.decode_ns(),
-                 t.fill_ns(),         t.encode_ns(),       t.held_frames()};
+                 t.fill_ns(),         t.encode_ns(),       t.held_frames(),
+                 t.release_receive_time_ns()};
   streaming::RepairedFrame& r = out->frame;
   r.deadline_missed = f.deadline_missed();
   r.input.sequence = f.sequence();
@@ -650,6 +651,7 @@ Status PublishEncoder::EncodeRepaired(std::string_view stream_id, uint64_t epoch
   t->set_fill_ns(timing.fill_ns);
   t->set_encode_ns(timing.encode_ns);
   t->set_held_frames(timing.held_frames);
+  t->set_release_receive_time_ns(timing.release_receive_time_ns);
   return Serialize(frame_message_, out);
 }
 

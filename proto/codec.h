@@ -160,6 +160,7 @@ struct PublishTiming {
   int64_t fill_ns = 0;
   int64_t encode_ns = 0;
   uint32_t held_frames = 0;
+  int64_t release_receive_time_ns = 0;  // 0: released by an end, reset or shutdown
 };
 
 // A RepairedFrame as a subscriber decodes it. frame.input is rebuilt from the

@@ -25,12 +25,15 @@ void ToWire(const StreamStatsSnapshot& s, mend::v1::StreamStats* out) {
     r->set_cause(cause);
     r->set_count(count);
   }
-  auto* l = out->mutable_added_latency();
-  l->set_count(s.added_latency.count);
-  l->set_p50_ns(s.added_latency.p50_ns);
-  l->set_p99_ns(s.added_latency.p99_ns);
-  l->set_p999_ns(s.added_latency.p999_ns);
-  l->set_max_ns(s.added_latency.max_ns);
+  const auto summary = [](const LatencyPercentiles& p, mend::v1::LatencySummary* l) {
+    l->set_count(p.count);
+    l->set_p50_ns(p.p50_ns);
+    l->set_p99_ns(p.p99_ns);
+    l->set_p999_ns(p.p999_ns);
+    l->set_max_ns(p.max_ns);
+  };
+  summary(s.added_latency, out->mutable_added_latency());
+  summary(s.release_latency, out->mutable_release_latency());
   out->set_model_rank(static_cast<uint32_t>(s.model_rank));
   out->set_memory_bytes(s.memory_bytes);
   out->set_queue_memory_bytes(s.queue_memory_bytes);

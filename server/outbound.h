@@ -33,6 +33,8 @@ struct OutboundMessage {
   int64_t decode_ns = 0;
   int64_t fill_ns = 0;          // session time of the Push that released it
   uint32_t held_frames = 0;     // frames the session still held when it was released
+  int64_t release_receive_time_ns = 0;  // receive time of the frame whose push released it;
+                                        // 0: released by an end, reset or shutdown
 
   // kEnded
   uint64_t frames_published = 0;  // in this epoch

@@ -82,6 +82,7 @@ bool Publisher::SendOne(OutboundMessage& m) {
   Status status;
   bool is_frame = false;
   int64_t added_ns = 0;
+  int64_t release_ns = -1;  // -1: released by an end, reset or shutdown
   switch (m.kind) {
     case OutboundMessage::Kind::kFrame: {
       int64_t* last_encode = nullptr;
@@ -96,6 +97,7 @@ bool Publisher::SendOne(OutboundMessage& m) {
       timing.decode_ns = m.decode_ns;
       timing.fill_ns = m.fill_ns;
       timing.held_frames = m.held_frames;
+      timing.release_receive_time_ns = m.release_receive_time_ns;
       timing.encode_ns = *last_encode;
       const int64_t t0 = SteadyNowNs();
       timing.publish_time_ns = RealtimeNowNs();
@@ -103,6 +105,7 @@ bool Publisher::SendOne(OutboundMessage& m) {
                                        &payload_);
       *last_encode = SteadyNowNs() - t0;
       added_ns = timing.publish_time_ns - m.receive_time_ns;
+      if (m.release_receive_time_ns > 0) release_ns = timing.publish_time_ns - m.release_receive_time_ns;
       is_frame = true;
       break;
     }
@@ -133,7 +136,7 @@ bool Publisher::SendOne(OutboundMessage& m) {
                  : zmq::send_result_t{};
     if (r1 && r2) {
       sent_.fetch_add(1, std::memory_order_relaxed);
-      if (is_frame && m.metrics) m.metrics->RecordPublished(added_ns);
+      if (is_frame && m.metrics) m.metrics->RecordPublished(added_ns, release_ns);
       return true;
     }
     send_errors_.fetch_add(1, std::memory_order_relaxed);

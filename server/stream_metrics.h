@@ -71,7 +71,8 @@ struct StreamStatsSnapshot {
   uint64_t sequence_gap_count = 0; // number of gaps
   uint64_t deadline_missed = 0;
   std::map<std::string, uint64_t> rejects;
-  LatencyPercentiles added_latency;  // publish - receive inside mendd
+  LatencyPercentiles added_latency;  // publish - receive inside mendd (the lookahead included)
+  LatencyPercentiles release_latency;  // publish - receive of the frame that released it
   int model_rank = 0;
   uint64_t solves = 0;          // window solves adopted
   uint64_t solves_late = 0;
@@ -104,16 +105,20 @@ class StreamMetrics {
     std::lock_guard lock(mu_);
     data_.rejects[cause] += n;
   }
-  // The sending thread: one frame sent, `added_ns` after it was received.
-  void RecordPublished(int64_t added_ns) {
+  // The sending thread: one frame sent, `added_ns` after it was received and
+  // `release_ns` after the frame that released it was (< 0: released by an
+  // end, reset or shutdown; not recorded).
+  void RecordPublished(int64_t added_ns, int64_t release_ns = -1) {
     std::lock_guard lock(mu_);
     ++data_.frames_out;
     latency_.Record(added_ns);
+    if (release_ns >= 0) release_latency_.Record(release_ns);
   }
   StreamStatsSnapshot Snapshot() const {
     std::lock_guard lock(mu_);
     StreamStatsSnapshot s = data_;
     s.added_latency = LatencyPercentiles::Of(latency_);
+    s.release_latency = LatencyPercentiles::Of(release_latency_);
     const uint64_t gone = s.frames_out + RejectsOf(s, "publish_overflow");
     s.frames_pending = s.frames_in > gone ? s.frames_in - gone : 0;
     return s;
@@ -123,6 +128,7 @@ class StreamMetrics {
   mutable std::mutex mu_;
   StreamStatsSnapshot data_;
   LatencyHistogram latency_;
+  LatencyHistogram release_latency_;
 };
 
 }  // namespace mend::server

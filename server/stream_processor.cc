@@ -490,7 +490,7 @@ void StreamProcessor::FeedOne(IngestedFrame frame, int64_t now_ns, Deltas* delta
                   now_ns, deltas);
     return;
   }
-  Emit(&ready_, fill_ns, now_ns, deltas);
+  Emit(&ready_, fill_ns, in_session_.back().receive_time_ns, now_ns, deltas);
   TakeSolve();
 }
 
@@ -518,13 +518,13 @@ void StreamProcessor::FlushSession(int64_t now_ns, Deltas* deltas) {
       SessionFailed("Flush threw", now_ns, deltas);
       return;
     }
-    Emit(&ready_, SteadyNowNs() - t0, now_ns, deltas);
+    Emit(&ready_, SteadyNowNs() - t0, 0, now_ns, deltas);
   }
   if (!in_session_.empty()) SessionFailed("Flush kept frames back", now_ns, deltas);
 }
 
 void StreamProcessor::Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns,
-                           int64_t now_ns, Deltas* deltas) {
+                           int64_t release_receive_ns, int64_t now_ns, Deltas* deltas) {
   const int markers = info_->marker_count();
   bool broken = false;
   for (streaming::RepairedFrame& r : *ready) {
@@ -547,7 +547,7 @@ void StreamProcessor::Emit(std::vector<streaming::RepairedFrame>* ready, int64_t
       broken = true;
       PublishRaw(in_session_.front(), deltas);
     } else {
-      PublishFrame(std::move(r), in_session_.front(), fill_ns, deltas);
+      PublishFrame(std::move(r), in_session_.front(), fill_ns, release_receive_ns, deltas);
     }
     in_session_.pop_front();
   }
@@ -556,7 +556,7 @@ void StreamProcessor::Emit(std::vector<streaming::RepairedFrame>* ready, int64_t
 }
 
 void StreamProcessor::PublishFrame(streaming::RepairedFrame frame, const IngestedFrame& source,
-                                   int64_t fill_ns, Deltas* deltas) {
+                                   int64_t fill_ns, int64_t release_receive_ns, Deltas* deltas) {
   for (streaming::MarkerState s : frame.state) {
     switch (s) {
       case streaming::MarkerState::kFilled: ++deltas->filled; break;
@@ -576,6 +576,7 @@ void StreamProcessor::PublishFrame(streaming::RepairedFrame frame, const Ingeste
   m.receive_time_ns = source.receive_time_ns;
   m.decode_ns = source.decode_ns;
   m.fill_ns = fill_ns;
+  m.release_receive_time_ns = release_receive_ns;
   m.held_frames = static_cast<uint32_t>(sequencer_.held() + (session_ ? session_->pending_frames() : 0));
   ++frames_published_epoch_;
   if (!sink_->Publish(std::move(m))) deltas->AddReject("publish_overflow");
@@ -596,7 +597,7 @@ void StreamProcessor::PublishRaw(const IngestedFrame& source, Deltas* deltas) {
   }
   r.deadline_missed = true;
   deltas->AddReject("session_error");
-  PublishFrame(std::move(r), source, 0, deltas);
+  PublishFrame(std::move(r), source, 0, 0, deltas);
 }
 
 void StreamProcessor::SessionFailed(const std::string& what, int64_t now_ns, Deltas* deltas) {

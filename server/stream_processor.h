@@ -268,10 +268,12 @@ class StreamProcessor {
   // the next frame is due, one frame at the stream's rate after `arrived_ns`.
   void ScheduleWarm(int64_t arrived_ns);
   void FlushSession(int64_t now_ns, Deltas* deltas);
-  void Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns, int64_t now_ns,
-            Deltas* deltas);
+  // `release_receive_ns`: the receive time of the frame whose push released
+  // `ready` (0: an end, reset or shutdown did).
+  void Emit(std::vector<streaming::RepairedFrame>* ready, int64_t fill_ns, int64_t release_receive_ns,
+            int64_t now_ns, Deltas* deltas);
   void PublishFrame(streaming::RepairedFrame frame, const IngestedFrame& source, int64_t fill_ns,
-                    Deltas* deltas);
+                    int64_t release_receive_ns, Deltas* deltas);
   void PublishRaw(const IngestedFrame& source, Deltas* deltas);
   // The session failed: publish what it owed raw, and replace it.
   void SessionFailed(const std::string& what, int64_t now_ns, Deltas* deltas);

@@ -2,7 +2,10 @@
 // A producer thread sends the recording as a paced live stream, stamping each
 // frame (send_time_ns); the main thread subscribes to the repaired stream and
 // measures, per frame, the latency mendd adds (Timing.publish_time_ns -
-// Timing.receive_time_ns, both mendd's clock), the producer-to-subscriber
+// Timing.receive_time_ns, both mendd's clock; with a lookahead it includes
+// the wait for the lookahead's frames), the latency after the frame whose
+// arrival released it (publish_time_ns - Timing.release_receive_time_ns: what
+// mendd adds beyond the lookahead), the producer-to-subscriber
 // latency (subscriber receive - producer send, one host so one clock), and
 // mendd's per-stage timings (decode, fill, encode).
 #include <unistd.h>
@@ -72,6 +75,7 @@ streaming::Motion WithMarkers(const streaming::Motion& in, int markers) {
 
 struct Sample {
   int64_t added_ns, end_to_end_ns, decode_ns, fill_ns, encode_ns;
+  int64_t release_ns;  // -1: released by the end of the stream
 };
 
 int RunBench(const Args& args) {
@@ -184,7 +188,10 @@ int RunBench(const Args& args) {
     if (f->frame.input.sequence < static_cast<uint64_t>(warmup)) return;
     samples.push_back(Sample{f->timing.publish_time_ns - f->timing.receive_time_ns,
                              event.receive_time_ns - f->send_time_ns, f->timing.decode_ns,
-                             f->timing.fill_ns, f->timing.encode_ns});
+                             f->timing.fill_ns, f->timing.encode_ns,
+                             f->timing.release_receive_time_ns > 0
+                                 ? f->timing.publish_time_ns - f->timing.release_receive_time_ns
+                                 : -1});
   });
   if (!sent.ok()) return Fail(sent.message());
   const uint64_t received = static_cast<uint64_t>((*trip)->frames_received());
@@ -231,15 +238,16 @@ int RunBench(const Args& args) {
     daemon_exit = code.ok() ? *code : -1;
   }
 
-  std::vector<int64_t> added, e2e, decode, fill, encode;
+  std::vector<int64_t> added, release, e2e, decode, fill, encode;
   for (const Sample& s : samples) {
     added.push_back(s.added_ns);
+    if (s.release_ns >= 0) release.push_back(s.release_ns);
     e2e.push_back(s.end_to_end_ns);
     decode.push_back(s.decode_ns);
     fill.push_back(s.fill_ns);
     encode.push_back(s.encode_ns);
   }
-  const auto added_s = Summarize(added), e2e_s = Summarize(e2e), decode_s = Summarize(decode),
+  const auto added_s = Summarize(added), release_s = Summarize(release), e2e_s = Summarize(e2e), decode_s = Summarize(decode),
              fill_s = Summarize(fill), encode_s = Summarize(encode);
   const double span_s = double(last_receive_ns - (*trip)->first_send_ns()) / 1e9;
   const double throughput = span_s > 0 ? double(received) / span_s : 0.0;
@@ -258,6 +266,7 @@ int RunBench(const Args& args) {
                     ",\"ended\":" + (ended ? "true" : "false") +
                     ",\"throughput_fps\":" + JsonNumber(throughput) +
                     ",\"mendd_added_latency\":" + added_s.Json() +
+                    ",\"mendd_release_latency\":" + release_s.Json() +
                     ",\"producer_to_subscriber_latency\":" + e2e_s.Json() +
                     ",\"stages\":{\"decode\":" + decode_s.Json() + ",\"fill\":" + fill_s.Json() +
                     ",\"encode\":" + encode_s.Json() + "}" + daemon_json +
@@ -273,6 +282,13 @@ int RunBench(const Args& args) {
                 static_cast<unsigned long long>(received), frames, ended ? "" : " (no end of stream)",
                 throughput);
     std::printf("latency added by mendd (publish - receive): %s\n", added_s.Text().c_str());
+    std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
+                release_s.Text().c_str(),
+                release.size() < samples.size()
+                    ? (", the other " + std::to_string(samples.size() - release.size()) +
+                       " released by the end of the stream")
+                          .c_str()
+                    : "");
     std::printf("latency producer -> subscriber:             %s\n", e2e_s.Text().c_str());
     std::printf("stage decode: %s\n", decode_s.Text().c_str());
     std::printf("stage fill:   %s\n", fill_s.Text().c_str());

@@ -99,6 +99,7 @@ int RunStatus(const Args& args) {
            ",\"deadline_missed\":" + std::to_string(t.deadline_missed()) +
            ",\"rejects\":" + RejectsJson(t.rejects()) +
            ",\"added_latency\":" + LatencyJson(t.added_latency()) +
+           ",\"release_latency\":" + LatencyJson(t.release_latency()) +
            ",\"model_rank\":" + std::to_string(t.model_rank()) +
            ",\"solves\":" + std::to_string(t.solves()) +
            ",\"prepared_fits\":" + std::to_string(t.prepared_fits()) +
@@ -148,6 +149,12 @@ int RunStatus(const Args& args) {
                 "(n=%llu)\n",
                 l.p50_ns() / 1e3, l.p99_ns() / 1e3, l.p999_ns() / 1e3, l.max_ns() / 1e3,
                 static_cast<unsigned long long>(l.count()));
+    const auto& r = t.release_latency();
+    std::printf("             after the frame that released it (beyond the lookahead): p50 %.1f us, "
+                "p99 %.1f us, p99.9 %.1f us, max %.1f us (n=%llu; the others an end, reset or shutdown "
+                "released)\n",
+                r.p50_ns() / 1e3, r.p99_ns() / 1e3, r.p999_ns() / 1e3, r.max_ns() / 1e3,
+                static_cast<unsigned long long>(r.count()));
     std::printf("  model      global model rank %u (0 unless the method is global), %llu window solves; "
                 "%llu local fits made between frames, %llu of them taken (and %llu for a gap's return on "
                 "the next frame, %llu taken); %llu warms\n",

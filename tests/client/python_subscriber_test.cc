@@ -218,8 +218,11 @@ TEST(PythonSubscriber, ReadsRepairedFramesEncodedByTheCppCodec) {
   std::vector<RepairedFrame> sent;
   for (uint64_t s = 0; s < 4; ++s) {
     sent.push_back(Repair(MakeFrame(5, 100 + s, 7 + uint32_t(s))));
-    ASSERT_TRUE(proto::EncodeRepaired("walk", 11, sent.back(), 0, {1000, 1250, 0, 0, 0, 2}, &bytes)
-                    .ok());
+    // The first two released by a later frame's arrival, the last two by the end.
+    const int64_t release = s < 2 ? 1100 : 0;
+    ASSERT_TRUE(
+        proto::EncodeRepaired("walk", 11, sent.back(), 0, {1000, 1250, 0, 0, 0, 2, release}, &bytes)
+            .ok());
     if (s == 1) {
       // Same prefix, another stream: ZeroMQ delivers it, the script must drop it.
       std::string other;
@@ -247,6 +250,7 @@ TEST(PythonSubscriber, ReadsRepairedFramesEncodedByTheCppCodec) {
     EXPECT_EQ(Field(line, "position_fnv1a"), expected_hashes[i]);
     EXPECT_EQ(Field(line, "added_latency_ns"), "250");
     EXPECT_EQ(Field(line, "held_frames"), "2");
+    EXPECT_EQ(Field(line, "release_latency_ns"), i < 2 ? "150" : "<missing release_latency_ns>");
     int observed = 0, filled = 0, unrecoverable = 0;
     for (MarkerState s : sent[i].state) {
       observed += s == MarkerState::kObserved;

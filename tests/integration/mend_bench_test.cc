@@ -28,6 +28,22 @@ TEST(MendBench, OccludedFullSpeedReplayComesBackWhole) {
   ExpectHas(r.out, "\"daemon_exit_code\":0}");
 }
 
+// With a lookahead, what mendd adds beyond it is measured from the arrival of
+// the frame that released each frame; the 30 frames the end of the stream
+// released are left out of that figure, and said to be.
+TEST(MendBench, LatencyBeyondTheLookaheadLeavesOutTheFramesTheEndReleased) {
+  ToolRun r = RunTool("bench " + kRecording + " " + kDaemon +
+                      " --rate 0 --lookahead-ms 250 --occlude short --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  ExpectHas(r.out, "\"lookahead_frames\":30,");
+  ExpectHas(r.out, "\"mendd_release_latency\":{\"count\":780,");
+  ExpectHas(r.out, "\"mendd_added_latency\":{\"count\":810,");
+  r = RunTool("bench " + kRecording + " " + kDaemon + " --rate 0 --lookahead-ms 250");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  ExpectHas(r.out, "of which after the frame that released it (publish - its receive): ");
+  ExpectHas(r.out, "(n=780), the other 30 released by the end of the stream");
+}
+
 TEST(MendBench, TextReportNamesTheOcclusionsAndBadFlagsFail) {
   ToolRun r = RunTool("bench " + kRecording + " " + kDaemon + " --rate 0 --occlude flicker");
   ASSERT_EQ(r.exit_code, 0) << r.out;

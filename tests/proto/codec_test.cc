@@ -266,7 +266,7 @@ TEST(Codec, RepairedFrameRoundTripsWithTimings) {
   const int markers = 41;
   Frame input = MakeFrame(markers, 321, 5);
   RepairedFrame repaired = MakeRepaired(input);
-  PublishTiming timing{111, 222, 333, 444, 555, 6};
+  PublishTiming timing{111, 222, 333, 444, 555, 6, 888};
   std::string bytes;
   ASSERT_TRUE(EncodeRepaired("85_02", 3, repaired, 777, timing, &bytes).ok());
   std::string_view cause;
@@ -283,6 +283,7 @@ TEST(Codec, RepairedFrameRoundTripsWithTimings) {
   EXPECT_EQ(p.timing.fill_ns, 444);
   EXPECT_EQ(p.timing.encode_ns, 555);
   EXPECT_EQ(p.timing.held_frames, 6u);
+  EXPECT_EQ(p.timing.release_receive_time_ns, 888);
   EXPECT_TRUE(p.frame.deadline_missed);
   EXPECT_EQ(p.frame.input.sequence, 321u);
   EXPECT_EQ(p.frame.input.capture_time_ns, input.capture_time_ns);

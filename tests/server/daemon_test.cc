@@ -130,6 +130,7 @@ TEST_F(DaemonTest, ReplaysAStreamCompletelyInOrder) {
   EXPECT_EQ(s.frames_in(), uint64_t(kFrames));
   EXPECT_EQ(s.frames_out(), uint64_t(kFrames));
   EXPECT_EQ(s.added_latency().count(), uint64_t(kFrames));
+  EXPECT_EQ(s.release_latency().count(), uint64_t(kFrames));  // causal: each released by itself
   EXPECT_EQ(s.state(), "ended");
   EXPECT_FALSE(control->Status("nope").ok());
 }

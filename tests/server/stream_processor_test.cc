@@ -197,6 +197,10 @@ TEST(StreamProcessor, LookaheadHoldsFramesUntilTheirFutureArrives) {
   fx.processor.OnFrame(MakeFrame(3), 0);
   EXPECT_EQ(fx.sink.FrameSequences(), (std::vector<uint64_t>{0}));
   EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kFrame)->held_frames, 3u);
+  // Released by frame 3's arrival, not its own.
+  EXPECT_EQ(fx.sink.Last(OutboundMessage::Kind::kFrame)->release_receive_time_ns,
+            MakeFrame(3).receive_time_ns);
+  EXPECT_NE(MakeFrame(3).receive_time_ns, MakeFrame(0).receive_time_ns);
 }
 
 TEST(StreamProcessor, RejectsAndCountsBadFramesWithoutAffectingGoodOnes) {
@@ -385,6 +389,12 @@ TEST(StreamProcessor, AnEndPublishesEachHeldFrameBeforeFillingTheNext) {
   for (const auto& m : fx.sink.messages)
     if (m.kind == OutboundMessage::Kind::kFrame && m.frame.input.sequence >= 40) held.push_back(m.held_frames);
   EXPECT_EQ(held, (std::vector<uint32_t>{9, 8, 7, 6, 5, 4, 3, 2, 1, 0}));
+  // Those the end released say so; the others name the frame that did.
+  for (const auto& m : fx.sink.messages) {
+    if (m.kind != OutboundMessage::Kind::kFrame) continue;
+    const uint64_t q = m.frame.input.sequence;
+    EXPECT_EQ(m.release_receive_time_ns, q >= 40 ? 0 : MakeFrame(q + 10).receive_time_ns) << q;
+  }
 }
 
 // A client that has seen StreamEnded may act on the status at once (the

@@ -123,6 +123,8 @@ def frame_summary(pb, frame, receive_time_ns):
         "held_frames": frame.timing.held_frames,
         "added_latency_ns": frame.timing.publish_time_ns - frame.timing.receive_time_ns,
     }
+    if frame.timing.release_receive_time_ns:
+        out["release_latency_ns"] = frame.timing.publish_time_ns - frame.timing.release_receive_time_ns
     if frame.send_time_ns:
         out["end_to_end_ns"] = receive_time_ns - frame.send_time_ns
     out.update(counts)
