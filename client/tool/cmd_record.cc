@@ -47,6 +47,7 @@ struct Recorded {
   streaming::RepairedFrame frame;
   uint64_t epoch = 0;
   int64_t daemon_added_ns = 0;     // publish - receive inside mendd
+  int64_t release_ns = -1;         // publish - receive of the frame that released it; -1: an end did
   int64_t end_to_end_ns = 0;       // subscriber receive - producer send
   bool has_end_to_end = false;
 };
@@ -137,6 +138,8 @@ int RunRecord(const Args& args) {
       r.frame = f->frame;
       r.epoch = f->epoch;
       r.daemon_added_ns = f->timing.publish_time_ns - f->timing.receive_time_ns;
+      if (f->timing.release_receive_time_ns > 0)
+        r.release_ns = f->timing.publish_time_ns - f->timing.release_receive_time_ns;
       if (f->send_time_ns > 0) {
         r.end_to_end_ns = event.receive_time_ns - f->send_time_ns;
         r.has_end_to_end = true;
@@ -175,7 +178,7 @@ int RunRecord(const Args& args) {
   streaming::Mask unrecoverable = streaming::Mask::Constant(motion.frame_count(), markers, false);
   uint64_t counts[4] = {0, 0, 0, 0};
   uint64_t deadline_missed = 0;
-  std::vector<int64_t> added, end_to_end;
+  std::vector<int64_t> added, release, end_to_end;
   for (int i = 0; i < motion.frame_count(); ++i) {
     const auto& r = frames[size_t(i)].frame;
     if (static_cast<int>(r.state.size()) != markers)
@@ -191,6 +194,7 @@ int RunRecord(const Args& args) {
     }
     deadline_missed += r.deadline_missed;
     added.push_back(frames[size_t(i)].daemon_added_ns);
+    if (frames[size_t(i)].release_ns >= 0) release.push_back(frames[size_t(i)].release_ns);
     if (frames[size_t(i)].has_end_to_end) end_to_end.push_back(frames[size_t(i)].end_to_end_ns);
   }
   if (Status s = client::WriteMotion(*out_path, motion); !s.ok()) return Fail(s.message());
@@ -233,6 +237,7 @@ int RunRecord(const Args& args) {
   }
 
   const DurationSummary added_summary = Summarize(added);
+  const DurationSummary release_summary = Summarize(release);
   const DurationSummary e2e_summary = Summarize(end_to_end);
   if (json) {
     std::string j = "{\"stream\":" + JsonString(stream_id) + ",\"out\":" + JsonString(*out_path) +
@@ -246,6 +251,7 @@ int RunRecord(const Args& args) {
                     ",\"deadline_missed\":" + std::to_string(deadline_missed) +
                     ",\"decode_errors\":" + std::to_string(decode_errors) +
                     ",\"mendd_added_latency\":" + added_summary.Json() +
+                    ",\"mendd_release_latency\":" + release_summary.Json() +
                     ",\"producer_to_subscriber_latency\":" + e2e_summary.Json() + accuracy_json + "}\n";
     std::fputs(j.c_str(), stdout);
   } else if (!quiet) {
@@ -257,6 +263,13 @@ int RunRecord(const Args& args) {
                 static_cast<unsigned long long>(counts[2]), static_cast<unsigned long long>(counts[3]),
                 static_cast<unsigned long long>(deadline_missed));
     std::printf("latency added by mendd (publish - receive): %s\n", added_summary.Text().c_str());
+    std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
+                release_summary.Text().c_str(),
+                release.size() < added.size()
+                    ? (", the other " + std::to_string(added.size() - release.size()) +
+                       " released by the end of the stream")
+                          .c_str()
+                    : "");
     if (e2e_summary.count)
       std::printf("latency producer -> subscriber:             %s\n", e2e_summary.Text().c_str());
     if (!accuracy_text.empty()) std::printf("%s\n", accuracy_text.c_str());

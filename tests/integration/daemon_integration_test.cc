@@ -371,6 +371,14 @@ TEST(MenddIntegration, FillByStreamEqualsReplayThroughDaemon) {
   EXPECT_GT(stats.prepared_return_fits(), 0u);
   EXPECT_LE(stats.prepared_return_fits_taken(), stats.prepared_return_fits());
   EXPECT_GT(stats.warms(), 0u);
+  // Every frame but the 12 the end released (100 ms at 120 Hz) names the
+  // arrival that released it, and the latency beyond the lookahead is
+  // reported from those.
+  EXPECT_EQ(stats.release_latency().count(), uint64_t(filled->frame_count() - 12));
+  EXPECT_EQ(stats.added_latency().count(), uint64_t(filled->frame_count()));
+  EXPECT_NE(ReadFile(dir + "/record.out").find("the other 12 released by the end of the stream"),
+            std::string::npos)
+      << ReadFile(dir + "/record.out");
 }
 
 // `mend eval --via` scores what a running mendd publishes: with the same
