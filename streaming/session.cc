@@ -536,8 +536,9 @@ struct BacktestTerms {
   int spans = 0;
   double b[kBacktestSamples][3];
   double m[kBacktestSamples][3 * kMaxLocalParams];
-  bool have_plain_then = false, have_plain_now = false;
-  double plain_then = 0, plain_now = 0;
+  double plain_then = 0;         // set by PrepareBridgeMisses, which every prepared set goes through
+  bool have_plain_now = false;   // ... and plain_now where it could be made
+  double plain_now = 0;
 };
 
 // The design of the local model from its neighbours' points: pts[i] points
@@ -973,59 +974,57 @@ class SessionImpl final : public Session {
       if (guess_return) return_grants_ = prepare_grants_;
       std::vector<int>& nb = prepare_nb_;
       GapNeighbours(m, t, back, &prepare_usable_, &nb);
-      // An adopted model fitted ahead is current: no fit.
       const int fits_before = fits;
-      // The neighbours of the model the emission bridges the gap with.
-      const std::vector<int>* bridge_nb = nullptr;
-      if (AheadUsable(tr, t, gap_start, prepare_usable_)) {
-        bridge_nb = &tr.ahead.neighbours;
-      } else {
-        const FitPlan plan = PlanFit(tr, m, t, back, gap_start, prepare_usable_, fits, &prepare_grants_, &nb);
-        if (plan.step == FitStep::kFit)
-          FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), &fits,
-                       [&](int fit_span) { return PrepareFit(m, nb, t, fit_span, back, false); });
-        bridge_nb = plan.step == FitStep::kFit ? &nb : (tr.local.valid ? &tr.local.neighbours : nullptr);
-      }
-      // A bridge decided at this emission (a gap's start, or its return seen
-      // first) backtests its model on the marker's history: the terms of
-      // that backtest, which need the model's neighbours only, are made now
-      // (LocalBacktestTermsOf); the emission applies its model to them.
-      if (back >= 0 && bridge_nb && (gap_start || tr.decided_back != back) &&
-          backtests_prepared_ < kPreparedBacktests) {
-        BacktestTerms& bt = prepared_backtests_[backtests_prepared_++];
-        LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &bt);
-        PrepareBridgeMisses(back, &bt);
-      }
+      PrepareGap(tr, m, t, back, gap_start, prepare_usable_, &prepare_grants_, &fits, &return_fits, &nb);
       if (!guess_return) continue;
       const Frame& newest = At(pushed_ - 1).in;
       return_usable_.resize(static_cast<size_t>(markers_));
       for (int k = 0; k < markers_; ++k) return_usable_[k] = in.observed[k] && newest.observed[k];
-      std::vector<int>& rnb = return_nb_;
-      ChooseNeighbours(m, return_usable_, &rnb);
-      const std::vector<int>* return_nb = nullptr;
-      if (AheadUsable(tr, t, gap_start, return_usable_)) {
-        return_nb = &tr.ahead.neighbours;
-      } else {
-        const FitPlan plan =
-            PlanFit(tr, m, t, pushed_, gap_start, return_usable_, fits_before, &return_grants_, &rnb);
-        // At most as many fits as the emission's budget (and a fallback), as
-        // the others.
-        if (plan.step == FitStep::kFit && return_fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame) {
-          int plan_fits = fits_before;
-          FitAsPlanned(plan, FitSpan(tr.last_seen + 1, pushed_, t), &plan_fits, [&](int fit_span) {
-            if (const PreparedFit* p = FindPrepared(m, rnb, t, fit_span)) return p->model.valid;
-            ++return_fits;
-            return PrepareFit(m, rnb, t, fit_span, pushed_, true);
-          });
-        }
-        return_nb = plan.step == FitStep::kFit ? &rnb : (tr.local.valid ? &tr.local.neighbours : nullptr);
+      ChooseNeighbours(m, return_usable_, &return_nb_);
+      int guess_budget = fits_before;  // the emission spends its budget on one plan or the other
+      PrepareGap(tr, m, t, pushed_, gap_start, return_usable_, &return_grants_, &guess_budget, &return_fits,
+                 &return_nb_);
+    }
+  }
+
+  // Prepare's part for marker m's gap at t, returning at `back` (-1: not seen
+  // to; pushed_: the guess of a return on the frame pushed next), with the
+  // markers `usable` and their ranked neighbours *nb: the fits the emission
+  // of t plans (PlanFit), made now on *fits of its budget (an adopted model
+  // fitted ahead is current: no fit), and the terms of its bridge's backtest.
+  // A guess skips fits the gap as seen already made, and all guesses together
+  // make at most the emission's budget of fits (*guess_fits).
+  void PrepareGap(const Track& tr, int m, int64_t t, int64_t back, bool gap_start,
+                  const std::vector<uint8_t>& usable, RefitGrants* grants, int* fits, int* guess_fits,
+                  std::vector<int>* nb) {
+    const bool guess = back == pushed_;
+    // The neighbours of the model the emission bridges the gap with.
+    const std::vector<int>* bridge_nb = nullptr;
+    if (AheadUsable(tr, t, gap_start, usable)) {
+      bridge_nb = &tr.ahead.neighbours;
+    } else {
+      const FitPlan plan = PlanFit(tr, m, t, back, gap_start, usable, *fits, grants, nb);
+      if (plan.step == FitStep::kFit &&
+          (!guess || *guess_fits < opt_.max_fits_per_frame + opt_.max_quick_fits_per_frame)) {
+        FitAsPlanned(plan, FitSpan(tr.last_seen + 1, back, t), fits, [&](int fit_span) {
+          if (guess) {
+            if (const PreparedFit* p = FindPrepared(m, *nb, t, fit_span)) return p->model.valid;
+            ++*guess_fits;
+          }
+          return PrepareFit(m, *nb, t, fit_span, back, guess);
+        });
       }
-      // And the backtest of the bridge that return starts.
-      if (return_nb && backtests_prepared_ < kPreparedBacktests) {
-        BacktestTerms& bt = prepared_backtests_[backtests_prepared_++];
-        LocalBacktestTermsOf(m, *return_nb, t, pushed_ - (t - 1), &bt);
-        PrepareBridgeMisses(pushed_, &bt);
-      }
+      bridge_nb = plan.step == FitStep::kFit ? nb : (tr.local.valid ? &tr.local.neighbours : nullptr);
+    }
+    // A bridge decided at this emission (a gap's start, or its return seen
+    // first) backtests its model on the marker's history: the terms of that
+    // backtest, which need the model's neighbours only, are made now
+    // (LocalBacktestTermsOf); the emission applies its model to them.
+    if (back >= 0 && bridge_nb && (gap_start || tr.decided_back != back) &&
+        backtests_prepared_ < kPreparedBacktests) {
+      BacktestTerms& bt = prepared_backtests_[backtests_prepared_++];
+      LocalBacktestTermsOf(m, *bridge_nb, t, back - (t - 1), &bt);
+      PrepareBridgeMisses(back, &bt);
     }
   }
 
@@ -2138,7 +2137,7 @@ class SessionImpl final : public Session {
     out->h = h;
     out->neighbours = nb;
     out->spans = 0;
-    out->have_plain_then = out->have_plain_now = false;
+    out->have_plain_now = false;
     const int k = static_cast<int>(nb.size());
     out->params = (k - 1) + (k >= 3 ? 1 : 0);
     if (k < 1 || k > kMaxLocalParams) return;
@@ -2223,7 +2222,6 @@ class SessionImpl final : public Session {
   // (not for a return on the frame pushed next, nor on the newest frame).
   void PrepareBridgeMisses(int64_t back, BacktestTerms* bt) const {
     bt->plain_then = Backtest(Predictor::kNone, LocalModel(), bt->marker, bt->t, bt->h);
-    bt->have_plain_then = true;
     bt->have_plain_now = back + 1 < pushed_;
     if (bt->have_plain_now) bt->plain_now = PlainMissNow(bt->neighbours, bt->t, back);
   }
@@ -2713,7 +2711,7 @@ class SessionImpl final : public Session {
           else
             NearestKnown(m, t - 1, [&](int k) { return in.observed[k] != 0; }, opt_.neighbours, &probe_markers);
           const double plain_then =
-              kept && kept->have_plain_then ? kept->plain_then : Backtest(Predictor::kNone, lm, m, t, h);
+              kept ? kept->plain_then : Backtest(Predictor::kNone, lm, m, t, h);
           const double plain_now =
               kept && kept->have_plain_now ? kept->plain_now : PlainMissNow(probe_markers, t, back);
           tr.plain_miss = std::max(plain_then, plain_now);
