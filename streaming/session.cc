@@ -2021,7 +2021,7 @@ class SessionImpl final : public Session {
       bool all = true;
       for (int k : nb) all = all && ScanObserved(c, k);
       if (all) {
-        for (size_t i = 0; i < nb.size(); ++i) pts[i] = scan_pos_.col(nb[i]).data() + 3 * c;
+        ScanPointsAt(nb, c, pts);
         return true;
       }
     }
@@ -2031,6 +2031,13 @@ class SessionImpl final : public Session {
     for (size_t i = 0; i < nb.size(); ++i) pts[i] = p.data() + 3 * nb[i];
     return true;
   }
+
+  // The scan copy's points of the markers nb at its column c (all observed
+  // there: LocalPointsAt's and KnownAt's first branch).
+  void ScanPointsAt(const std::vector<int>& nb, int c, const double** pts) const {
+    for (size_t i = 0; i < nb.size(); ++i) pts[i] = scan_pos_.col(nb[i]).data() + 3 * c;
+  }
+  Vector3d ScanPointAt(int m, int c) const { return scan_pos_.col(m).segment<3>(3 * c); }
 
   // The value predictor `p` gives marker m at frame n. kNone predicts 0 (so
   // its residual is the trajectory itself). False when it cannot.
@@ -2061,7 +2068,7 @@ class SessionImpl final : public Session {
   bool KnownAt(int m, int64_t n, Vector3d* out) const {
     if (!InRing(n)) return false;
     if (InScan(n) && ScanObserved(ScanColumn(n), m)) {  // observed: the input's value (see PredictAt)
-      *out = scan_pos_.col(m).segment<3>(3 * ScanColumn(n));
+      *out = ScanPointAt(m, ScanColumn(n));
       return true;
     }
     if (!UsableAt(n, m)) return false;
@@ -2159,10 +2166,11 @@ class SessionImpl final : public Session {
       const double* pts[5][kMaxLocalParams];
       for (int j = 0; j < 5; ++j) {
         const int64_t n = frames[j];
-        if (InScan(n) && AllObserved(ScanColumn(n), backtest_mask_)) {  // as KnownAt and LocalPointsAt read
-          const int c = ScanColumn(n);
-          x[j] = scan_pos_.col(m).segment<3>(3 * c);
-          for (int i = 0; i < k; ++i) pts[j][i] = scan_pos_.col(nb[static_cast<size_t>(i)]).data() + 3 * c;
+        // Where m and nb are all observed, what KnownAt and LocalPointsAt
+        // read, with one test of the mask instead of k + 1.
+        if (InScan(n) && AllObserved(ScanColumn(n), backtest_mask_)) {
+          x[j] = ScanPointAt(m, ScanColumn(n));
+          ScanPointsAt(nb, ScanColumn(n), pts[j]);
         } else if (!KnownAt(m, n, &x[j]) || !LocalPointsAt(nb, n, pts[j])) {
           return false;
         }
