@@ -262,6 +262,7 @@ int RunBench(const Args& args) {
                     ",\"occlusions\":" + JsonString(args.GetOr("occlude", "")) +
                     ",\"frames_sent\":" + std::to_string(frames) +
                     ",\"frames_received\":" + std::to_string(received) +
+                    ",\"frames_published\":" + std::to_string((*trip)->frames_published()) +
                     ",\"frames_measured\":" + std::to_string(samples.size()) +
                     ",\"ended\":" + (ended ? "true" : "false") +
                     ",\"throughput_fps\":" + JsonNumber(throughput) +
@@ -281,6 +282,11 @@ int RunBench(const Args& args) {
     std::printf("received %llu of %lld frames%s; throughput %.0f frames/s\n",
                 static_cast<unsigned long long>(received), frames, ended ? "" : " (no end of stream)",
                 throughput);
+    const int64_t published = (*trip)->frames_published();
+    if (published > static_cast<int64_t>(received))
+      std::printf("  %lld frames mendd published never arrived: ZeroMQ's PUB drops a subscriber's "
+                  "messages while it is --publish-hwm behind (docs/daemon.md, slow subscribers)\n",
+                  static_cast<long long>(published - static_cast<int64_t>(received)));
     std::printf("latency added by mendd (publish - receive): %s\n", added_s.Text().c_str());
     std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
                 release_s.Text().c_str(),

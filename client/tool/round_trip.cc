@@ -100,7 +100,10 @@ Status RoundTrip::ReceiveUntilEnd(const std::function<void(const client::Publish
     }
     last_message = std::chrono::steady_clock::now();
     if (event_.frame()) ++received_;
-    if (event_.ended()) ended_ = true;
+    if (const auto* e = event_.ended()) {
+      ended_ = true;
+      frames_published_ = static_cast<int64_t>(e->frames_published);
+    }
     on_event(event_);
   }
   Join();

@@ -54,6 +54,8 @@ class RoundTrip {
 
   bool ended() const { return ended_; }
   int64_t frames_received() const { return received_; }
+  // The epoch's frames mendd published, as its StreamEnded says (-1: none came).
+  int64_t frames_published() const { return frames_published_; }
   // CLOCK_REALTIME when the sender started (0 before).
   int64_t first_send_ns() const { return first_send_ns_; }
 
@@ -72,6 +74,7 @@ class RoundTrip {
   std::atomic<bool> send_failed_{false}, stop_{false};
   std::atomic<int64_t> received_{0}, first_send_ns_{0};
   bool ended_ = false;
+  int64_t frames_published_ = -1;
 };
 
 }  // namespace mend::tool

@@ -21,7 +21,7 @@ TEST(MendBench, OccludedFullSpeedReplayComesBackWhole) {
   const ToolRun r = RunTool("bench " + kRecording + " " + kDaemon + " --rate 0 --frames 1620 --occlude long --seed 2 --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
   ExpectHas(r.out, "\"occlusions\":\"long\"");
-  ExpectHas(r.out, "\"frames_sent\":1620,\"frames_received\":1620,");
+  ExpectHas(r.out, "\"frames_sent\":1620,\"frames_received\":1620,\"frames_published\":1620,");
   ExpectHas(r.out, "\"ended\":true");
   ExpectHas(r.out, "\"mendd_added_latency\":{");
   ExpectHas(r.out, "\"fill\":{");
