@@ -39,7 +39,8 @@ const char* kUsage =
     "as a live stream and subscribes to the repaired stream.\n"
     "\n"
     "  --rate HZ          frames per second sent (default: the recording's rate); 0 = as\n"
-    "                     fast as mendd takes them (throughput)\n"
+    "                     fast as mendd takes them (throughput), at most 5000 frames ahead\n"
+    "                     of what has come back\n"
     "  --markers N        use N markers: the first N, or copies of the set shifted by 2 m\n"
     "                     when N is larger (default: the recording's)\n"
     "  --frames N         frames to send, looping the recording (default: its length)\n"
@@ -172,6 +173,13 @@ int RunBench(const Args& args) {
   trip_options.publish = publish;
   trip_options.curve = *curve;
   trip_options.pace_hz = rate_hz;
+  // As fast as mendd takes them, but never more than half mendd's default
+  // --publish-hwm ahead of what came back: past the HWM ZeroMQ's PUB drops
+  // the subscriber's frames, and at 120,000+ frames/s this process's
+  // subscriber fell that far behind in 2 of about 100 runs (1,996 and 6,737
+  // of 40,500 frames lost). Throughput is then what the whole round trip
+  // sustains without loss.
+  if (rate_hz == 0) trip_options.max_in_flight = 5000;
   auto trip = RoundTrip::Open(info, trip_options);
   if (!trip.ok()) return Fail(trip.status().ToString());
 
