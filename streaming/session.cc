@@ -788,6 +788,17 @@ struct Track {
     Vector3d r = Vector3d::Zero();
   };
   PredictedResidual predicted_r0;
+  // The local model's prediction (version `version`) at `frame`, where the
+  // marker's bridge read it (BridgeWith): the next frame's bridge reads the
+  // residual there. A frame being emitted counts only its observed markers
+  // as usable, so the model's neighbours were all observed there, and the
+  // prediction is the same then, to the bit. frame -1: none.
+  struct PredictedPoint {
+    int64_t frame = -1;
+    uint64_t version = 0;
+    Vector3d p = Vector3d::Zero();
+  };
+  mutable PredictedPoint bridge_point;
 };
 
 // The refit budget of one frame (GrantRefits, RefitWaits): which markers hold
@@ -2289,9 +2300,16 @@ class SessionImpl final : public Session {
   // and model, when its step has all its frames (Track::ReturnSide).
   bool BridgeWith(Predictor p, const LocalModel& lm, int m, int64_t t, int64_t back, Vector3d* value) const {
     Vector3d r0, r1, pt;
-    if (!ResidualAt(p, lm, m, t - 1, &r0)) return false;
     const Track& tr = tracks_[m];
     const int keep = p == Predictor::kNone ? 0 : (p == Predictor::kLocal && &lm == &tr.local ? 1 : -1);
+    Track::PredictedPoint* point = keep == 1 ? &tr.bridge_point : nullptr;
+    if (point && point->frame == t - 1 && point->version == tr.local_version) {
+      Vector3d x;
+      if (!KnownAt(m, t - 1, &x)) return false;
+      r0 = x - point->p;
+    } else if (!ResidualAt(p, lm, m, t - 1, &r0)) {
+      return false;
+    }
     Track::ReturnSide* kept = keep >= 0 ? &tr.return_side[keep] : nullptr;
     const bool have_kept = kept && kept->back == back && (keep == 0 || kept->version == tr.local_version);
     Vector3d v1;
@@ -2311,6 +2329,11 @@ class SessionImpl final : public Session {
       }
     }
     if (!PredictAt(p, lm, m, t, &pt)) return false;
+    if (point) {
+      point->frame = t;
+      point->version = tr.local_version;
+      point->p = pt;
+    }
     const double h = double(back - (t - 1));
     Vector3d v0;
     Track::PublishedRun* run = keep >= 0 ? &tr.published_run[keep] : nullptr;
