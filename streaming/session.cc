@@ -1772,15 +1772,26 @@ class SessionImpl final : public Session {
     std::vector<double>& sorted = fit_sorted_;
     sorted.assign(pose_d2.data(), pose_d2.data() + nc);
     std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 4, sorted.end());
-    sums->h2 = std::max(1.0, opt_.pose_bandwidth * sorted[sorted.size() / 4]);
+    const double quartile = sorted[sorted.size() / 4];
     std::vector<Candidate>& candidates = fit_candidates_;
-    candidates.clear();
-    for (Eigen::Index q = 0; q < nc; ++q) {
-      const double dt = double(std::llabs(frames[static_cast<size_t>(q)] - t));
-      const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / sums->h2 : 0.0;
-      const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
-      candidates.push_back({w, q});
-    }
+    const auto weigh = [&](double bandwidth) {
+      sums->h2 = std::max(1.0, bandwidth * quartile);
+      candidates.clear();
+      double sum = 0, sum2 = 0;
+      for (Eigen::Index q = 0; q < nc; ++q) {
+        const double dt = double(std::llabs(frames[static_cast<size_t>(q)] - t));
+        const double pose = opt_.pose_bandwidth > 0 ? 0.5 * pose_d2(q) / sums->h2 : 0.0;
+        const double w = std::exp(-dt / opt_.temporal_scale_frames - pose);
+        candidates.push_back({w, q});
+        sum += w;
+        sum2 += w * w;
+      }
+      return sum2 > 0 ? sum * sum / sum2 : 0.0;
+    };
+    // The narrow kernel where it leaves enough frames (pose_bandwidth_narrow).
+    const bool narrow = opt_.pose_bandwidth > 0 && opt_.pose_bandwidth_narrow > 0;
+    if (!narrow || weigh(opt_.pose_bandwidth_narrow) < opt_.pose_min_effective_frames)
+      weigh(opt_.pose_bandwidth);
     const MatrixXd* train = &soa;  // the training frames' columns
     if (static_cast<int64_t>(candidates.size()) > max_training) {
       std::nth_element(candidates.begin(), candidates.begin() + max_training, candidates.end(),
@@ -3096,6 +3107,10 @@ Status SessionOptions::Validate() const {
   if (bridge_step_frames < 2 || bridge_step_frames > 5) return bad("bridge_step_frames", "must be in [2, 5]");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");
+  if (!(pose_bandwidth_narrow >= 0) || !std::isfinite(pose_bandwidth_narrow))
+    return bad("pose_bandwidth_narrow", "must be finite and >= 0");
+  if (!(pose_min_effective_frames >= 0) || !std::isfinite(pose_min_effective_frames))
+    return bad("pose_min_effective_frames", "must be finite and >= 0");
   if (!(temporal_scale_frames > 0)) return bad("temporal_scale_frames", "must be > 0");
   if (training_frames < kMinTrainingFrames) return bad("training_frames", "must be >= 8");
   if (!(ridge >= 0)) return bad("ridge", "must be >= 0");

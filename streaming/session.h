@@ -139,6 +139,14 @@ struct SessionOptions {
   // current one by d (RMS of pairwise distance changes, mm) weighs
   // exp(-d^2 / (2 b q)), q the lower quartile of d^2 over the window; 0 = off.
   double pose_bandwidth = 1.0;
+  // ... and b is pose_bandwidth_narrow instead where the window's frames
+  // then still weigh as much as pose_min_effective_frames equal ones (their
+  // effective count (sum w)^2 / sum w^2, the temporal weight included): a
+  // fit more local in pose where poses near the current one are many (a
+  // walk), the broader kernel where they are few (a body rolling on the
+  // floor). 0 = always pose_bandwidth. Measured: docs/accuracy-rounds.md.
+  double pose_bandwidth_narrow = 0.5;
+  double pose_min_effective_frames = 40;
   // Refit the local model every this many frames while a gap lasts (the pose
   // moves on); 0 = only when the neighbours change. A model that still
   // applies is not refitted at all (periodically, or for a better-ranked

@@ -257,6 +257,8 @@ int RunEval(const Args& args) {
     else if (key == "short_gap_fit_frames") options->short_gap_fit_frames = static_cast<int>(v);
     else if (key == "causal_gap_fit_frames") options->causal_gap_fit_frames = static_cast<int>(v);
     else if (key == "pose_bandwidth") options->pose_bandwidth = v;
+    else if (key == "pose_bandwidth_narrow") options->pose_bandwidth_narrow = v;
+    else if (key == "pose_min_effective_frames") options->pose_min_effective_frames = v;
     else if (key == "refit_interval_frames") options->refit_interval_frames = static_cast<int>(v);
     else if (key == "max_rank") options->max_rank = static_cast<int>(v);
     else if (key == "energy_kept") options->energy_kept = v;

@@ -54,7 +54,8 @@ void EvalOptions(double rate_hz, SessionOptions* out) {
 
 // What a fill misses on the cut marker-frames of `cut` (on average and at
 // worst), and the share of them whose miss is within the error estimate
-// published for them.
+// published for them. Those it says are unrecoverable (a marker not seen
+// yet: `edge`) are left out, as mend eval leaves them.
 struct FillScore {
   int cut = 0;  // cut marker-frames scored
   double mean_mm = 0;
@@ -67,6 +68,7 @@ FillScore Score(const Motion& truth, const Motion& cut, const streaming::StreamF
   for (int t = 0; t < cut.frame_count(); ++t)
     for (int m = 0; m < cut.marker_count(); ++m) {
       if (cut.observed(t, m) || !truth.observed(t, m)) continue;
+      if (filled.states[size_t(t)][size_t(m)] == streaming::MarkerState::kUnrecoverable) continue;
       const double e = (filled.motion.position_mm.row(t).segment<3>(3 * m) -
                         truth.position_mm.row(t).segment<3>(3 * m)).norm();
       s.mean_mm += e;
@@ -421,6 +423,48 @@ TEST(SessionOnRecording, BridgeEstimatesHoldWhereTheSpanIsHarderThanTheMarkersHi
     ASSERT_NO_FATAL_FAILURE(ScoreBoth(truth, streaming::OcclusionProtocol::kFlicker, seed, on, off, &with, &without));
     EXPECT_LT(with.mean_mm, 0.97 * without.mean_mm) << "flicker, seed " << seed;
   }
+}
+
+// A local fit weighs its training frames by how near their pose is to the
+// current one. Where the window holds enough frames near it (their
+// effective count, pose_min_effective_frames), the kernel is narrower
+// (pose_bandwidth_narrow): the markers `edge` predicts to the end of 85_02
+// then follow fits of the poses they are in, and miss 4-10% less than with
+// the broad kernel alone. Both kernels are used on this recording: the rule
+// with an unreachable count is the broad kernel to the bit, with a count of
+// 0 the narrow one, and the default is neither.
+TEST(SessionOnRecording, FitsAreMoreLocalInPoseWhereTheWindowHoldsEnoughFramesNearIt) {
+  Motion truth;
+  ASSERT_NO_FATAL_FAILURE(ReadBundled(&truth));
+  SessionOptions on;
+  ASSERT_NO_FATAL_FAILURE(EvalOptions(truth.rate_hz, &on));
+  ASSERT_GT(on.pose_bandwidth_narrow, 0);
+  ASSERT_LT(on.pose_bandwidth_narrow, on.pose_bandwidth);
+  SessionOptions broad = on;
+  broad.pose_bandwidth_narrow = 0;
+  for (uint64_t seed : {1, 2, 3}) {
+    FillScore with, without;
+    ASSERT_NO_FATAL_FAILURE(ScoreBoth(truth, streaming::OcclusionProtocol::kEdge, seed, on, broad, &with, &without));
+    ASSERT_GT(with.cut, 0);
+    EXPECT_LT(with.mean_mm, 0.975 * without.mean_mm) << "edge, seed " << seed;
+  }
+  Motion cut;
+  ASSERT_NO_FATAL_FAILURE(CutInto(truth, streaming::OcclusionProtocol::kEdge, 1, &cut));
+  SessionOptions never = on, always = on, narrow_only = on;
+  never.pose_min_effective_frames = 1e9;
+  always.pose_min_effective_frames = 0;
+  narrow_only.pose_bandwidth = on.pose_bandwidth_narrow;
+  narrow_only.pose_bandwidth_narrow = 0;
+  auto fill = [&](const SessionOptions& o) {
+    auto filled = streaming::FillByStreaming(cut, o);
+    EXPECT_TRUE(filled.ok()) << filled.status().ToString();
+    return filled.ok() ? filled->motion.position_mm : Eigen::MatrixXd();
+  };
+  const Eigen::MatrixXd by_default = fill(on);
+  EXPECT_TRUE(fill(never) == fill(broad)) << "an unreachable count keeps the broad kernel";
+  EXPECT_TRUE(fill(always) == fill(narrow_only)) << "a count of 0 takes the narrow kernel";
+  EXPECT_FALSE(by_default == fill(broad));
+  EXPECT_FALSE(by_default == fill(always));
 }
 
 // With a lookahead of 10 s (mend fill --method stream, or mendd's longest
