@@ -295,14 +295,7 @@ int RunBench(const Args& args) {
       std::printf("  %lld frames mendd published never arrived: ZeroMQ's PUB drops a subscriber's "
                   "messages while it is --publish-hwm behind (docs/daemon.md, slow subscribers)\n",
                   static_cast<long long>(published - static_cast<int64_t>(received)));
-    std::printf("latency added by mendd (publish - receive): %s\n", added_s.Text().c_str());
-    std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
-                release_s.Text().c_str(),
-                release.size() < samples.size()
-                    ? (", the other " + std::to_string(samples.size() - release.size()) +
-                       " released by the end of the stream")
-                          .c_str()
-                    : "");
+    PrintAddedLatency(added_s, release_s, samples.size());
     std::printf("latency producer -> subscriber:             %s\n", e2e_s.Text().c_str());
     std::printf("stage decode: %s\n", decode_s.Text().c_str());
     std::printf("stage fill:   %s\n", fill_s.Text().c_str());

@@ -262,14 +262,7 @@ int RunRecord(const Args& args) {
                 static_cast<unsigned long long>(counts[0]), static_cast<unsigned long long>(counts[1]),
                 static_cast<unsigned long long>(counts[2]), static_cast<unsigned long long>(counts[3]),
                 static_cast<unsigned long long>(deadline_missed));
-    std::printf("latency added by mendd (publish - receive): %s\n", added_summary.Text().c_str());
-    std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
-                release_summary.Text().c_str(),
-                release.size() < added.size()
-                    ? (", the other " + std::to_string(added.size() - release.size()) +
-                       " released by the end of the stream")
-                          .c_str()
-                    : "");
+    PrintAddedLatency(added_summary, release_summary, added.size());
     if (e2e_summary.count)
       std::printf("latency producer -> subscriber:             %s\n", e2e_summary.Text().c_str());
     if (!accuracy_text.empty()) std::printf("%s\n", accuracy_text.c_str());

@@ -112,6 +112,15 @@ DurationSummary Summarize(std::vector<int64_t> v) {
   return s;
 }
 
+void PrintAddedLatency(const DurationSummary& added, const DurationSummary& release, size_t frames) {
+  std::printf("latency added by mendd (publish - receive): %s\n", added.Text().c_str());
+  std::string ended;
+  if (release.count < frames)
+    ended = ", the other " + std::to_string(frames - release.count) + " released by the end of the stream";
+  std::printf("  of which after the frame that released it (publish - its receive): %s%s\n",
+              release.Text().c_str(), ended.c_str());
+}
+
 std::string DurationSummary::Json() const {
   return "{\"count\":" + std::to_string(count) + ",\"p50_us\":" + JsonNumber(p50_ns / 1e3) +
          ",\"p99_us\":" + JsonNumber(p99_ns / 1e3) + ",\"p999_us\":" + JsonNumber(p999_ns / 1e3) +

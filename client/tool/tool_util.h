@@ -55,6 +55,10 @@ struct DurationSummary {
   std::string Text() const;  // "p50 41.2 us, p99 88.0 us, p99.9 120.1 us, max 301.5 us (n=810)"
 };
 DurationSummary Summarize(std::vector<int64_t> values_ns);
+// The two lines of mendd's added latency that mend bench and mend record
+// print: `added` over every frame, and `release` (publish - the receive of the
+// frame that released it) over the `frames` minus those the end released.
+void PrintAddedLatency(const DurationSummary& added, const DurationSummary& release, size_t frames);
 
 // "AMD EPYC 7B13" and the cores this process may run on.
 struct Machine {
