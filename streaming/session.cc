@@ -779,26 +779,30 @@ struct Track {
     Vector3d r[5];
   };
   mutable PublishedRun published_run[2];
-  // The residual of the local model of version `version` at `frame`, where a
-  // prediction read it (FillMarker, 2b): the next frame's prediction reads it
-  // again for its step, and published values do not change. frame -1: none.
-  struct PredictedResidual {
+  // A vector the local model of version `version` gave at `frame`, kept for
+  // the next frame, which reads the same thing at the same frame. frame -1:
+  // none.
+  struct KeptAtFrame {
     int64_t frame = -1;
     uint64_t version = 0;
-    Vector3d r = Vector3d::Zero();
+    Vector3d v = Vector3d::Zero();
+    bool Holds(int64_t f, uint64_t ver) const { return frame == f && version == ver; }
+    void Keep(int64_t f, uint64_t ver, const Vector3d& value) {
+      frame = f;
+      version = ver;
+      v = value;
+    }
   };
-  PredictedResidual predicted_r0;
-  // The local model's prediction (version `version`) at `frame`, where the
-  // marker's bridge read it (BridgeWith): the next frame's bridge reads the
-  // residual there. A frame being emitted counts only its observed markers
-  // as usable, so the model's neighbours were all observed there, and the
-  // prediction is the same then, to the bit. frame -1: none.
-  struct PredictedPoint {
-    int64_t frame = -1;
-    uint64_t version = 0;
-    Vector3d p = Vector3d::Zero();
-  };
-  mutable PredictedPoint bridge_point;
+  // The model's residual where a prediction read it at t - 1 (FillMarker,
+  // 2b): the next frame's prediction reads it again for its step, and
+  // published values do not change.
+  KeptAtFrame predicted_r0;
+  // The model's prediction where the marker's bridge read it at t - 1
+  // (BridgeWith): the next frame's bridge reads the residual there. A frame
+  // being emitted counts only its observed markers as usable, so the model's
+  // neighbours were all observed there, and the prediction is the same then,
+  // to the bit.
+  mutable KeptAtFrame bridge_point;
 };
 
 // The refit budget of one frame (GrantRefits, RefitWaits): which markers hold
@@ -2313,11 +2317,11 @@ class SessionImpl final : public Session {
     Vector3d r0, r1, pt;
     const Track& tr = tracks_[m];
     const int keep = p == Predictor::kNone ? 0 : (p == Predictor::kLocal && &lm == &tr.local ? 1 : -1);
-    Track::PredictedPoint* point = keep == 1 ? &tr.bridge_point : nullptr;
-    if (point && point->frame == t - 1 && point->version == tr.local_version) {
+    Track::KeptAtFrame* point = keep == 1 ? &tr.bridge_point : nullptr;
+    if (point && point->Holds(t - 1, tr.local_version)) {
       Vector3d x;
       if (!KnownAt(m, t - 1, &x)) return false;
-      r0 = x - point->p;
+      r0 = x - point->v;
     } else if (!ResidualAt(p, lm, m, t - 1, &r0)) {
       return false;
     }
@@ -2340,11 +2344,7 @@ class SessionImpl final : public Session {
       }
     }
     if (!PredictAt(p, lm, m, t, &pt)) return false;
-    if (point) {
-      point->frame = t;
-      point->version = tr.local_version;
-      point->p = pt;
-    }
+    if (point) point->Keep(t, tr.local_version, pt);
     const double h = double(back - (t - 1));
     Vector3d v0;
     Track::PublishedRun* run = keep >= 0 ? &tr.published_run[keep] : nullptr;
@@ -2821,17 +2821,12 @@ class SessionImpl final : public Session {
       if (choice != Predictor::kNone && ResidualAt(choice, lm, m, t - 1, &r0) && PredictAt(choice, lm, m, t, &pt)) {
         // The local model's residual at t - 2 is the one the last frame's
         // prediction read at its t - 1, where it did so with this model.
-        Track::PredictedResidual& kept = tr.predicted_r0;
-        const bool have_kept =
-            choice == Predictor::kLocal && kept.frame == t - 2 && kept.version == tr.local_version;
-        if (have_kept) r0m = kept.r;
+        Track::KeptAtFrame& kept = tr.predicted_r0;
+        const bool have_kept = choice == Predictor::kLocal && kept.Holds(t - 2, tr.local_version);
+        if (have_kept) r0m = kept.v;
         const Vector3d v0 =
             have_kept || ResidualAt(choice, lm, m, t - 2, &r0m) ? Vector3d(r0 - r0m) : Vector3d::Zero();
-        if (choice == Predictor::kLocal) {
-          kept.frame = t - 1;
-          kept.version = tr.local_version;
-          kept.r = r0;
-        }
+        if (choice == Predictor::kLocal) kept.Keep(t - 1, tr.local_version, r0);
         value = pt + offset_keep_ * (r0 + 0.5 * v0);
         // The local model's residual, scaled by how far it extrapolates: a
         // miss grows with the distance (sqrt of the leverage) from the
