@@ -483,6 +483,7 @@ class Job final : public WindowSolveJob {
 // their products are expanded inline rather than sent through GEMM.
 constexpr int kMaxLocalParams = 12;
 constexpr int kMaxCarryNeighbours = 16;  // SessionOptions::carry_neighbours' bound
+constexpr int kSightOrderKept = 16;      // Track::sight_order's length, at least
 using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxLocalParams>;
 using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
@@ -745,6 +746,15 @@ struct Track {
   std::vector<int> carry_nb;  // the markers the carry's bridge moves with (CarryBridge) ...
   int64_t carry_back = -1;    // ... chosen for the return at this frame
   int64_t fitted_at = -1;     // frame the local model was last fitted at
+  // A marker not yet seen is carried back from its first sight, frame
+  // `sight_from`, to each frame before it (CarryBack). That frame's
+  // observations do not change while it waits in the lookahead, so the
+  // markers nearest to this one there, usable there, nearest first, are
+  // found once (sight_order, cut to the nearest kSightOrderKept); a frame's
+  // carry neighbours are the first of them usable in that frame.
+  // sight_from -1: none.
+  int64_t sight_from = -1;
+  std::vector<int> sight_order;
   std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
   int64_t failed_at = -1;              // ... and its frame (-1: none)
   // A model fitted ahead for the gap that starts at frame ahead_at (see
@@ -1978,11 +1988,13 @@ class SessionImpl final : public Session {
       if (!tr.ever_seen || !have_prev) {
         // Never seen so far: if the lookahead sees it, carry that observation
         // back with its neighbours; otherwise there is nothing to go on.
-        int64_t back = -1;
+        // The frames before the first sight this track found for t - 1 are
+        // unobserved, and stay so: it is the first sight for t too.
+        int64_t back = tr.sight_from > t ? tr.sight_from : -1;
         for (int64_t s = t + 1; s < pushed_ && back < 0; ++s)
           if (At(s).in.observed[m]) back = s;
         if (back >= 0) {
-          slot.out.segment<3>(3 * m) = CarryRigidly(m, back, t);
+          slot.out.segment<3>(3 * m) = CarryBack(m, back, t);
           slot.state[m] = MarkerState::kFilled;
           slot.error_mm(m) = static_cast<float>(5.0 + 200.0 * double(back - t) / std::max(1.0, info_.rate_hz));
           ++counters_.marker_filled;
@@ -2894,15 +2906,21 @@ class SessionImpl final : public Session {
     // The `count` smallest (distance, marker) pairs, kept sorted as they
     // come: the order a partial sort of all of them gives, without sorting
     // the rest (count is a few; markers_ may be thousands).
+    // Markers come in index order, so a pair compares below those kept by
+    // its distance alone: an equal distance kept first has the lower index.
     const size_t keep = count > 0 ? static_cast<size_t>(count) : 0;
+    // UsableIn(slot, k), read from the one vector the slot's state decides.
+    const MarkerState* state = slot.emitted ? slot.state.data() : nullptr;
+    const uint8_t* seen = slot.in.observed.data();
+    const double* p = pos.data();
     for (int k = 0; k < markers_ && keep > 0; ++k) {
-      if (k == m || !UsableIn(slot, k) || !also(k)) continue;
-      const std::pair<double, int> e{(Point(pos, k) - pm).squaredNorm(), k};
-      if (d.size() == keep && !(e < d.back())) continue;
-      if (d.size() < keep) d.push_back(e);
+      if (k == m || !(state ? state[k] != MarkerState::kUnrecoverable : seen[k] != 0) || !also(k)) continue;
+      const double d2 = (Eigen::Map<const Vector3d>(p + 3 * static_cast<ptrdiff_t>(k)) - pm).squaredNorm();
+      if (d.size() == keep && !(d2 < d.back().first)) continue;
+      if (d.size() < keep) d.emplace_back();
       size_t j = d.size() - 1;
-      for (; j > 0 && e < d[j - 1]; --j) d[j] = d[j - 1];
-      d[j] = e;
+      for (; j > 0 && d2 < d[j - 1].first; --j) d[j] = d[j - 1];
+      d[j] = {d2, k};
     }
     out->clear();
     for (const auto& e : d) out->push_back(e.second);
@@ -2912,11 +2930,41 @@ class SessionImpl final : public Session {
   // carry_neighbours nearest markers known in both frames (translation only
   // with fewer than 3; held with none).
   Vector3d CarryRigidly(int m, int64_t from, int64_t to) const {
-    const VectorXd& pf = PositionsAt(from);
-    const VectorXd& pt = PositionsAt(to);
     const Slot& at_to = At(to);
     std::vector<int>& nb = carry_scratch_;
     NearestKnown(m, from, [&](int k) { return UsableIn(at_to, k); }, opt_.carry_neighbours, &nb);
+    return CarryWith(m, from, to, nb);
+  }
+
+  // CarryRigidly(m, from, to) for a marker not yet seen, carried back from
+  // its first sight `from` (a frame still in the lookahead) to `to`: the
+  // same neighbours, the nearest at `from` of those usable in both frames,
+  // taken from the track's sight_order instead of a scan of every marker.
+  // Where the kept prefix holds too few usable at `to`, the scan decides.
+  Vector3d CarryBack(int m, int64_t from, int64_t to) {
+    Track& tr = tracks_[m];
+    const int count = opt_.carry_neighbours;
+    const int kept = std::max(kSightOrderKept, 4 * count);
+    if (tr.sight_from != from) {
+      NearestKnown(m, from, [](int) { return true; }, kept, &tr.sight_order);
+      tr.sight_from = from;
+    }
+    const Slot& at_to = At(to);
+    std::vector<int>& nb = carry_scratch_;
+    nb.clear();
+    for (int k : tr.sight_order) {
+      if (static_cast<int>(nb.size()) == count) break;
+      if (UsableIn(at_to, k)) nb.push_back(k);
+    }
+    const bool whole = static_cast<int>(tr.sight_order.size()) < kept;  // every usable marker at `from`
+    if (static_cast<int>(nb.size()) < count && !whole) return CarryRigidly(m, from, to);
+    return CarryWith(m, from, to, nb);
+  }
+
+  // m's value at `from` carried to `to` with the rigid motion of markers nb.
+  Vector3d CarryWith(int m, int64_t from, int64_t to, const std::vector<int>& nb) const {
+    const VectorXd& pf = PositionsAt(from);
+    const VectorXd& pt = PositionsAt(to);
     Vector3d x[kMaxCarryNeighbours], y[kMaxCarryNeighbours];
     const int n = static_cast<int>(nb.size());
     for (int i = 0; i < n; ++i) {

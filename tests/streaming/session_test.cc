@@ -352,6 +352,49 @@ TEST(Session, MarkerWithoutAModelIsCarriedWithItsNearestMarkers) {
   EXPECT_TRUE(o.Validate().ok());
 }
 
+// A marker not seen yet is carried back from its first sight with the
+// nearest markers usable in both frames. The session keeps the nearest ones
+// at the first sight (a prefix of 16); where fewer than carry_neighbours of
+// them are usable in a frame, the other markers are scanned. Here one rigid
+// body of 30 markers travels and turns, marker 0 is first seen at frame 40,
+// and on every other frame before it its 20 nearest markers are gone: the
+// carry with the far ones is still exact.
+TEST(Session, AMarkerNotYetSeenIsCarriedWithFartherMarkersWhereItsNearestAreGone) {
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> u(-300.0, 300.0);
+  Motion truth;
+  truth.rate_hz = 120.0;
+  const int markers = 30;
+  truth.labels.resize(markers);
+  for (int m = 0; m < markers; ++m) truth.labels[m] = "M" + std::to_string(m);
+  truth.Resize(80, markers);
+  std::vector<Eigen::Vector3d> local(markers, Eigen::Vector3d::Zero());
+  for (int m = 1; m < markers; ++m) local[m] = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  for (int f = 0; f < 80; ++f) {
+    const double time = f / truth.rate_hz;
+    const Eigen::Matrix3d turn = Eigen::AngleAxisd(1.5 * time, Eigen::Vector3d(0.3, 0.2, 1.0).normalized()).toRotationMatrix();
+    const Eigen::Vector3d travel(900.0 * time, 300.0 * time, 1000.0);
+    for (int m = 0; m < markers; ++m) {
+      truth.position_mm.block<1, 3>(f, 3 * m) = (turn * local[m] + travel).transpose();
+      truth.observed(f, m) = true;
+    }
+  }
+  std::vector<int> by_distance(markers - 1);
+  for (int m = 1; m < markers; ++m) by_distance[m - 1] = m;
+  std::sort(by_distance.begin(), by_distance.end(),
+            [&](int a, int b) { return local[a].norm() < local[b].norm(); });
+  Motion input = truth;
+  for (int f = 0; f < 40; ++f) input.observed(f, 0) = false;
+  for (int f = 11; f < 40; f += 2)
+    for (int i = 0; i < 20; ++i) input.observed(f, by_distance[i]) = false;
+  SessionOptions o = Options(30);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->states[11][0], MarkerState::kFilled);
+  EXPECT_EQ(filled->states[12][0], MarkerState::kFilled);
+  EXPECT_LT(MaxError(truth, filled->motion, 0, 10, 40), 1e-6);
+}
+
 // A marker seen for its first frames only, then gone for most of the
 // recording while its rigid segment travels and turns with the body, comes
 // back where a long lookahead sees the return from the start. The window
