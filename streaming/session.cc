@@ -483,7 +483,7 @@ class Job final : public WindowSolveJob {
 // their products are expanded inline rather than sent through GEMM.
 constexpr int kMaxLocalParams = 12;
 constexpr int kMaxCarryNeighbours = 16;  // SessionOptions::carry_neighbours' bound
-constexpr int kSightOrderKept = 16;      // Track::sight_order's length, at least
+constexpr int kSightOrderKept = 32;      // Track::sight_order's length, at least
 using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxLocalParams>;
 using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;
@@ -750,11 +750,21 @@ struct Track {
   // `sight_from`, to each frame before it (CarryBack). That frame's
   // observations do not change while it waits in the lookahead, so the
   // markers nearest to this one there, usable there, nearest first, are
-  // found once (sight_order, cut to the nearest kSightOrderKept); a frame's
-  // carry neighbours are the first of them usable in that frame.
-  // sight_from -1: none.
+  // found once (sight_order, cut to the nearest kSightOrderKept): the
+  // candidates a frame's carry neighbours are chosen from. sight_from -1:
+  // none.
   int64_t sight_from = -1;
   std::vector<int> sight_order;
+  // How rigidly each of sight_order's markers moved with this one over the
+  // frames from sight_from on where both were seen (those frames too wait in
+  // the lookahead): their distance's count, and its sums shifted by the
+  // first such distance. Frames before sight_counted_to are in them.
+  struct SightPair {
+    int n = 0;
+    double d0 = 0, s = 0, s2 = 0;
+  };
+  std::vector<SightPair> sight_pairs;
+  int64_t sight_counted_to = -1;
   std::vector<int> failed_neighbours;  // neighbours of the last fit that failed ...
   int64_t failed_at = -1;              // ... and its frame (-1: none)
   // A model fitted ahead for the gap that starts at frame ahead_at (see
@@ -2936,11 +2946,17 @@ class SessionImpl final : public Session {
     return CarryWith(m, from, to, nb);
   }
 
-  // CarryRigidly(m, from, to) for a marker not yet seen, carried back from
-  // its first sight `from` (a frame still in the lookahead) to `to`: the
-  // same neighbours, the nearest at `from` of those usable in both frames,
-  // taken from the track's sight_order instead of a scan of every marker.
-  // Where the kept prefix holds too few usable at `to`, the scan decides.
+  // A marker not yet seen, carried back from its first sight `from` (a
+  // frame still in the lookahead) to `to`, with the rigid motion of the
+  // carry_neighbours markers usable in both frames that moved most rigidly
+  // with it while the lookahead saw it: of its nearest markers at `from`
+  // (Track::sight_order), those whose distance to it varied least over the
+  // frames from `from` on where both were seen, plus sight_proximity_weight
+  // times that distance's mean (the window's rankings score a pair so, with
+  // proximity_weight), the nearer first on a tie. Seen in one frame only,
+  // the nearest. Those frames wait in the lookahead and do not change, so
+  // each is counted once (Track::sight_pairs). Where fewer of them are
+  // usable at `to`, the nearest of every marker (CarryRigidly).
   Vector3d CarryBack(int m, int64_t from, int64_t to) {
     Track& tr = tracks_[m];
     const int count = opt_.carry_neighbours;
@@ -2948,14 +2964,43 @@ class SessionImpl final : public Session {
     if (tr.sight_from != from) {
       NearestKnown(m, from, [](int) { return true; }, kept, &tr.sight_order);
       tr.sight_from = from;
+      tr.sight_pairs.assign(tr.sight_order.size(), Track::SightPair());
+      tr.sight_counted_to = from;
+    }
+    for (; tr.sight_counted_to < pushed_; ++tr.sight_counted_to) {
+      const Slot& s = At(tr.sight_counted_to);
+      if (!s.in.observed[m]) continue;
+      const Vector3d pm = Point(s.in.position_mm, m);
+      for (size_t i = 0; i < tr.sight_order.size(); ++i) {
+        const int k = tr.sight_order[i];
+        if (!s.in.observed[k]) continue;
+        const double d = (Point(s.in.position_mm, k) - pm).norm();
+        Track::SightPair& sp = tr.sight_pairs[i];
+        if (sp.n == 0) sp.d0 = d;
+        ++sp.n;
+        sp.s += d - sp.d0;
+        sp.s2 += (d - sp.d0) * (d - sp.d0);
+      }
     }
     const Slot& at_to = At(to);
+    std::vector<std::pair<double, int>>& best = near_scratch_;
+    best.clear();
+    for (size_t i = 0; i < tr.sight_order.size(); ++i) {
+      const int k = tr.sight_order[i];
+      const Track::SightPair& sp = tr.sight_pairs[i];
+      if (sp.n == 0 || !UsableIn(at_to, k)) continue;
+      const double shift = sp.s / sp.n;
+      const double sd = std::sqrt(std::max(0.0, sp.s2 / sp.n - shift * shift));
+      const double score = sd + opt_.sight_proximity_weight * (sp.d0 + shift);
+      if (static_cast<int>(best.size()) == count && !(score < best.back().first)) continue;
+      if (static_cast<int>(best.size()) < count) best.emplace_back();
+      size_t j = best.size() - 1;
+      for (; j > 0 && score < best[j - 1].first; --j) best[j] = best[j - 1];
+      best[j] = {score, k};
+    }
     std::vector<int>& nb = carry_scratch_;
     nb.clear();
-    for (int k : tr.sight_order) {
-      if (static_cast<int>(nb.size()) == count) break;
-      if (UsableIn(at_to, k)) nb.push_back(k);
-    }
+    for (const auto& e : best) nb.push_back(e.second);
     const bool whole = static_cast<int>(tr.sight_order.size()) < kept;  // every usable marker at `from`
     if (static_cast<int>(nb.size()) < count && !whole) return CarryRigidly(m, from, to);
     return CarryWith(m, from, to, nb);
@@ -3150,6 +3195,8 @@ Status SessionOptions::Validate() const {
   if (bridge_step_frames < 2 || bridge_step_frames > 5) return bad("bridge_step_frames", "must be in [2, 5]");
   if (!(proximity_weight >= 0) || !std::isfinite(proximity_weight))
     return bad("proximity_weight", "must be finite and >= 0");
+  if (!(sight_proximity_weight >= 0) || !std::isfinite(sight_proximity_weight))
+    return bad("sight_proximity_weight", "must be finite and >= 0");
   if (!(pose_bandwidth_narrow >= 0) || !std::isfinite(pose_bandwidth_narrow))
     return bad("pose_bandwidth_narrow", "must be finite and >= 0");
   if (!(pose_min_effective_frames >= 0) || !std::isfinite(pose_min_effective_frames))

@@ -237,6 +237,7 @@ int RunEval(const Args& args) {
     const double v = eq == std::string::npos ? 1.0 : std::atof(kv.substr(eq + 1).c_str());
     if (key == "neighbours") options->neighbours = static_cast<int>(v);
     else if (key == "carry_neighbours") options->carry_neighbours = static_cast<int>(v);
+    else if (key == "sight_proximity_weight") options->sight_proximity_weight = v;
     else if (key == "nested_models") options->nested_models = static_cast<int>(v);
     else if (key == "proximity_weight") options->proximity_weight = v;
     else if (key == "temporal_scale_frames") options->temporal_scale_frames = v;

@@ -395,6 +395,53 @@ TEST(Session, AMarkerNotYetSeenIsCarriedWithFartherMarkersWhereItsNearestAreGone
   EXPECT_LT(MaxError(truth, filled->motion, 0, 10, 40), 1e-6);
 }
 
+// A marker not yet seen is carried back from the lookahead's first sight of
+// it with the markers that moved most rigidly with it while the lookahead saw
+// it, not merely the nearest. Here marker 0 and markers 1-4 (80-110 mm away)
+// are one rigid segment that travels and turns; markers 5-8 (20-35 mm from
+// marker 0) are on a segment swinging about a joint beside it. Marker 0 is
+// first seen at frame 40 (lookahead 30): from frame 20 on the lookahead has
+// seen it in 10 frames or more, and the carry with its own segment is exact;
+// ranked by distance alone (a huge sight_proximity_weight), the swinging
+// markers drag it along.
+TEST(Session, AMarkerNotYetSeenIsCarriedWithTheMarkersThatMovedRigidlyWithIt) {
+  Motion truth;
+  truth.rate_hz = 120.0;
+  const int markers = 9;
+  truth.labels.resize(markers);
+  for (int m = 0; m < markers; ++m) truth.labels[m] = "M" + std::to_string(m);
+  truth.Resize(100, markers);
+  const Eigen::Vector3d own[5] = {{0, 0, 0}, {90, 0, 0}, {0, 100, 10}, {20, -10, 110}, {-60, 60, 40}};
+  const Eigen::Vector3d joint(0, 0, -40);
+  const Eigen::Vector3d swinging[4] = {{20, 5, -10}, {-5, 25, -5}, {10, -20, 15}, {-15, -10, 25}};
+  for (int f = 0; f < 100; ++f) {
+    const double time = f / truth.rate_hz;
+    const Eigen::Matrix3d body = Eigen::AngleAxisd(1.2 * time, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d travel(800.0 * time, 200.0 * time, 1000.0);
+    const Eigen::Matrix3d swing =
+        Eigen::AngleAxisd(1.2 * std::sin(6.0 * time - 1.5), Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+    for (int m = 0; m < markers; ++m) {
+      const Eigen::Vector3d local = m < 5 ? own[m] : Eigen::Vector3d(joint + swing * (swinging[m - 5] - joint));
+      truth.position_mm.block<1, 3>(f, 3 * m) = (body * local + travel).transpose();
+      truth.observed(f, m) = true;
+    }
+  }
+  Motion input = truth;
+  for (int f = 0; f < 40; ++f) input.observed(f, 0) = false;
+  SessionOptions o = Options(30);
+  ASSERT_EQ(o.carry_neighbours, 4);
+  auto filled = FillByStreaming(input, o);
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(filled->states[25][0], MarkerState::kFilled);
+  EXPECT_LT(MaxError(truth, filled->motion, 0, 20, 40), 1e-6);
+  o.sight_proximity_weight = 1e3;
+  auto nearest = FillByStreaming(input, o);
+  ASSERT_TRUE(nearest.ok()) << nearest.status().ToString();
+  EXPECT_GT(MaxError(truth, nearest->motion, 0, 20, 40), 5.0);
+  o.sight_proximity_weight = -1;
+  EXPECT_NE(o.Validate().message().find("sight_proximity_weight"), std::string::npos);
+}
+
 // A marker seen for its first frames only, then gone for most of the
 // recording while its rigid segment travels and turns with the body, comes
 // back where a long lookahead sees the return from the start. The window
