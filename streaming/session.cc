@@ -483,7 +483,7 @@ class Job final : public WindowSolveJob {
 // their products are expanded inline rather than sent through GEMM.
 constexpr int kMaxLocalParams = 12;
 constexpr int kMaxCarryNeighbours = 16;  // SessionOptions::carry_neighbours' bound
-constexpr int kSightOrderKept = 32;      // Track::sight_order's length, at least
+constexpr int kSightOrderKept = 16;      // Track::sight_order's length, at least
 using LocalDesignMatrix = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxLocalParams>;
 using LocalNormalMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxLocalParams, kMaxLocalParams>;

@@ -121,7 +121,7 @@ struct SessionOptions {
   // At most 16.
   int carry_neighbours = 4;
   // A marker not seen yet, carried back from the lookahead's first sight of
-  // it, moves with the carry_neighbours markers of its 32 nearest there whose
+  // it, moves with the carry_neighbours markers of its 16 nearest there whose
   // distance to it varied least over the frames the lookahead saw it in,
   // plus sight_proximity_weight times their mean distance (mm per mm). With
   // one such frame every std is 0, and the nearest are taken. Heavier than
