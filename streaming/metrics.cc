@@ -37,18 +37,6 @@ FillAccuracy MeasureFill(const Motion& truth, const Mask& input_observed, const 
       }
     }
   }
-  if (getenv("MEND_PROBE")) {
-    for (int m = 0; m < markers; ++m) {
-      double sum = 0; int n = 0, first = -1, last = -1;
-      for (int f = 0; f < frames; ++f) {
-        if (!is_cut(f, m) || (unrecoverable && (*unrecoverable)(f, m))) continue;
-        sum += (At(filled, f, m) - At(truth.position_mm, f, m)).norm(); ++n;
-        if (first < 0) first = f;
-        last = f;
-      }
-      if (n) fprintf(stderr, "MARK %d %s n=%d [%d,%d] sum=%.1f mean=%.2f\n", m, truth.labels[m].c_str(), n, first, last, sum, sum / n);
-    }
-  }
   a.scored_marker_frames = static_cast<int64_t>(errors.size());
   if (!errors.empty()) {
     double sum = 0, sq = 0;

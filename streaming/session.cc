@@ -750,9 +750,9 @@ struct Track {
   // `sight_from`, to each frame before it (CarryBack). That frame's
   // observations do not change while it waits in the lookahead, so the
   // markers nearest to this one there, usable there, nearest first, are
-  // found once (sight_order, cut to the nearest kSightOrderKept): the
-  // candidates a frame's carry neighbours are chosen from. sight_from -1:
-  // none.
+  // found once (sight_order, cut to the nearest kSightOrderKept, or 4
+  // carry_neighbours if more): the candidates a frame's carry neighbours are
+  // chosen from. sight_from -1: none.
   int64_t sight_from = -1;
   std::vector<int> sight_order;
   // How rigidly each of sight_order's markers moved with this one over the
@@ -1998,8 +1998,8 @@ class SessionImpl final : public Session {
       if (!tr.ever_seen || !have_prev) {
         // Never seen so far: if the lookahead sees it, carry that observation
         // back with its neighbours; otherwise there is nothing to go on.
-        // The frames before the first sight this track found for t - 1 are
-        // unobserved, and stay so: it is the first sight for t too.
+        // The frames between t - 1 and the first sight this track found
+        // then were unobserved, and stay so: it is the first sight for t too.
         int64_t back = tr.sight_from > t ? tr.sight_from : -1;
         for (int64_t s = t + 1; s < pushed_ && back < 0; ++s)
           if (At(s).in.observed[m]) back = s;
@@ -2915,9 +2915,9 @@ class SessionImpl final : public Session {
     const Vector3d pm = Point(pos, m);
     // The `count` smallest (distance, marker) pairs, kept sorted as they
     // come: the order a partial sort of all of them gives, without sorting
-    // the rest (count is a few; markers_ may be thousands).
-    // Markers come in index order, so a pair compares below those kept by
-    // its distance alone: an equal distance kept first has the lower index.
+    // the rest (count is a few; markers_ may be thousands). Markers come in
+    // index order, so a pair compares below those kept by its distance
+    // alone: an equal distance kept first has the lower index.
     const size_t keep = count > 0 ? static_cast<size_t>(count) : 0;
     // UsableIn(slot, k), read from the one vector the slot's state decides.
     const MarkerState* state = slot.emitted ? slot.state.data() : nullptr;
