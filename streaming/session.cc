@@ -2076,9 +2076,10 @@ class SessionImpl final : public Session {
   // are usable there. Where every one was observed, their values are the
   // input's, bit for bit, and the marker-major scan copy holds them close
   // together (the backtests visit dozens of old frames; their slots are
-  // scattered over the heap); else the values published.
+  // scattered over the heap); else the values published. False for a model
+  // of no neighbours (LocalPredictOf reads pts[0]).
   bool LocalPointsAt(const std::vector<int>& nb, int64_t n, const double** pts) const {
-    if (nb.size() > static_cast<size_t>(kMaxLocalParams)) return false;
+    if (nb.empty() || nb.size() > static_cast<size_t>(kMaxLocalParams)) return false;
     if (InScan(n)) {
       const int c = ScanColumn(n);
       bool all = true;
