@@ -495,7 +495,8 @@ using LocalNormalVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMaj
 // equal scores, the one offered first stays first. Inlined: NearestKnown
 // offers every marker of a frame, for each marker it carries (left to GCC's
 // heuristics, the call costs `burst` 9% more instructions per frame).
-[[gnu::always_inline]] inline void KeepSmallest(std::vector<std::pair<double, int>>* best, size_t keep, double score, int k) {
+[[gnu::always_inline]] inline void KeepSmallest(std::vector<std::pair<double, int>>* best, size_t keep, double score,
+                                                int k) {
   std::vector<std::pair<double, int>>& b = *best;
   if (keep == 0 || (b.size() == keep && !(score < b.back().first))) return;
   if (b.size() < keep) b.emplace_back();
