@@ -121,10 +121,11 @@ struct SessionOptions {
   // At most 16.
   int carry_neighbours = 4;
   // A marker not seen yet, carried back from the lookahead's first sight of
-  // it, moves with the carry_neighbours markers of its 16 nearest there whose
-  // distance to it varied least over the frames the lookahead saw it in,
-  // plus sight_proximity_weight times their mean distance (mm per mm). With
-  // one such frame every std is 0, and the nearest are taken. Heavier than
+  // it, moves with the carry_neighbours markers of its 16 nearest there (4
+  // carry_neighbours if more) whose distance to it varied least over the
+  // frames the lookahead saw it in, plus sight_proximity_weight times their
+  // mean distance (mm per mm). With one such frame every std is 0, and the
+  // nearest are taken. Heavier than
   // proximity_weight: a few frames measure a std roughly, and a carry's
   // rotation misses in proportion to how far its markers are (measured on
   // `edge` at lookaheads 250 ms, 1 s and 10 s: 0.01-0.04 better on every
