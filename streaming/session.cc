@@ -505,6 +505,54 @@ using LocalNormalVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMaj
   b[j] = {score, k};
 }
 
+// The Cholesky factor L (lower) of a small symmetric positive definite
+// system (at most kMaxLocalParams unknowns), and the solves with its leading
+// blocks, written out: at these sizes Eigen's LDLT and its triangular solves
+// on dynamic blocks cost several times their arithmetic (callgrind, 85_02
+// `flicker`: a local model's solve took about 27,000 instructions).
+class SmallCholesky {
+ public:
+  // False if a is not positive definite (or not finite).
+  bool Factor(const LocalNormalMatrix& a) {
+    const int n = static_cast<int>(a.rows());
+    l_.setZero(n, n);
+    for (int j = 0; j < n; ++j) {
+      double d = a(j, j);
+      for (int k = 0; k < j; ++k) d -= l_(j, k) * l_(j, k);
+      if (!(d > 0) || !std::isfinite(d)) return false;
+      const double ljj = std::sqrt(d);
+      l_(j, j) = ljj;
+      for (int i = j + 1; i < n; ++i) {
+        double v = a(i, j);
+        for (int k = 0; k < j; ++k) v -= l_(i, k) * l_(j, k);
+        l_(i, j) = v / ljj;
+      }
+    }
+    return true;
+  }
+  // x := L_m^-1 x, L_m the leading m-by-m block of L (the factor of the
+  // system's leading m-by-m block).
+  void Forward(int m, double* x) const {
+    for (int i = 0; i < m; ++i) {
+      double v = x[i];
+      for (int k = 0; k < i; ++k) v -= l_(i, k) * x[k];
+      x[i] = v / l_(i, i);
+    }
+  }
+  // x := L_m^-T x.
+  void Backward(int m, double* x) const {
+    for (int i = m - 1; i >= 0; --i) {
+      double v = x[i];
+      for (int k = i + 1; k < m; ++k) v -= l_(k, i) * x[k];
+      x[i] = v / l_(i, i);
+    }
+  }
+  int size() const { return static_cast<int>(l_.rows()); }
+
+ private:
+  LocalNormalMatrix l_;
+};
+
 // The local model of one marker: m = n1 + sum_k a_k (n_k - n1) + b nu.
 struct LocalModel {
   std::vector<int> neighbours;
@@ -512,9 +560,12 @@ struct LocalModel {
   double rms_mm = 0;
   bool valid = false;
   bool quick = false;  // fitted on a short span for want of budget: refit when there is
-  // (G + ridge)^-1 of the fit, times the training weights' sum over the
-  // parameter count: LocalLeverage's scale (see there).
-  LocalNormalMatrix leverage_form;
+  // The Cholesky factor of the fit's ridged normal equations G + ridge I,
+  // its columns in NestedOrder, and the training weights' sum over the
+  // parameter count: LocalLeverage's tr(A (G + ridge I)^-1 A') is the squared
+  // norm of L^-1 A' (three triangular solves, no inverse formed).
+  SmallCholesky factor;
+  double leverage_scale = 0;
 };
 
 // What a local fit solves (SessionImpl::FitLocalOn): the weighted normal
@@ -603,6 +654,16 @@ void GrowScratch(MatrixXd* m, Eigen::Index rows, Eigen::Index cols) {
   if (m->rows() < rows || m->cols() < cols) m->resize(std::max(rows, m->rows()), std::max(cols, m->cols()));
 }
 
+// The local model's columns in the order that makes every nested model's
+// system a leading block (FuseNestedModels): n2 - n1, n3 - n1, the normal
+// nu, then n4 - n1, ...
+void NestedOrder(int params, int* order) {
+  order[0] = 0;
+  order[1] = 1;
+  order[2] = params - 1;
+  for (int i = 3; i < params; ++i) order[i] = i - 1;
+}
+
 // The leverage of the neighbours' configuration in frame `p` relative to the
 // model's training frames: tr(A G^-1 A') (A the design at p, G the weighted
 // normal matrix) over its weighted mean on the training frames, P / sum w.
@@ -610,13 +671,23 @@ void GrowScratch(MatrixXd* m, Eigen::Index rows, Eigen::Index cols) {
 // where the model extrapolates (a configuration it never saw the marker in),
 // and its fit residual then says nothing of its miss. 1 when degenerate.
 double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
-  if (!lm.valid || lm.leverage_form.rows() != lm.coef.size()) return 1.0;
+  const int params = static_cast<int>(lm.coef.size());
+  if (!lm.valid || lm.factor.size() != params) return 1.0;
   const double* pts[kMaxLocalParams];
   for (size_t i = 0; i < lm.neighbours.size(); ++i) pts[i] = p.data() + 3 * lm.neighbours[i];
   LocalDesignMatrix a;
   Vector3d o;
   if (!LocalDesignOf(static_cast<int>(lm.neighbours.size()), pts, &a, &o)) return 1.0;
-  const double r = (a * lm.leverage_form * a.transpose()).trace();
+  int order[kMaxLocalParams];
+  NestedOrder(params, order);
+  double r = 0;
+  for (int x = 0; x < 3; ++x) {
+    double z[kMaxLocalParams];
+    for (int i = 0; i < params; ++i) z[i] = a(x, order[i]);
+    lm.factor.Forward(params, z);
+    for (int i = 0; i < params; ++i) r += z[i] * z[i];
+  }
+  r *= lm.leverage_scale;
   return std::isfinite(r) ? r : 1.0;
 }
 
@@ -628,63 +699,6 @@ double WeightedResidualSquares(const LocalNormalVector& c, const LocalNormalMatr
   return std::max(0.0, yy - 2.0 * c.dot(h) + c.dot(g * c));
 }
 
-// The Cholesky factor L (lower) of a small symmetric positive definite
-// system (at most kMaxLocalParams unknowns), and the solves with its leading
-// blocks, written out: at these sizes Eigen's LDLT and its triangular solves
-// on dynamic blocks cost several times their arithmetic (callgrind, 85_02
-// `flicker`: a local model's solve took about 27,000 instructions).
-class SmallCholesky {
- public:
-  // False if a is not positive definite (or not finite).
-  bool Factor(const LocalNormalMatrix& a) {
-    const int n = static_cast<int>(a.rows());
-    l_.setZero(n, n);
-    for (int j = 0; j < n; ++j) {
-      double d = a(j, j);
-      for (int k = 0; k < j; ++k) d -= l_(j, k) * l_(j, k);
-      if (!(d > 0) || !std::isfinite(d)) return false;
-      const double ljj = std::sqrt(d);
-      l_(j, j) = ljj;
-      for (int i = j + 1; i < n; ++i) {
-        double v = a(i, j);
-        for (int k = 0; k < j; ++k) v -= l_(i, k) * l_(j, k);
-        l_(i, j) = v / ljj;
-      }
-    }
-    return true;
-  }
-  // x := L_m^-1 x, L_m the leading m-by-m block of L (the factor of the
-  // system's leading m-by-m block).
-  void Forward(int m, double* x) const {
-    for (int i = 0; i < m; ++i) {
-      double v = x[i];
-      for (int k = 0; k < i; ++k) v -= l_(i, k) * x[k];
-      x[i] = v / l_(i, i);
-    }
-  }
-  // x := L_m^-T x.
-  void Backward(int m, double* x) const {
-    for (int i = m - 1; i >= 0; --i) {
-      double v = x[i];
-      for (int k = i + 1; k < m; ++k) v -= l_(k, i) * x[k];
-      x[i] = v / l_(i, i);
-    }
-  }
-
- private:
-  LocalNormalMatrix l_;
-};
-
-// The local model's columns in the order that makes every nested model's
-// system a leading block (FuseNestedModels): n2 - n1, n3 - n1, the normal
-// nu, then n4 - n1, ...
-void NestedOrder(int params, int* order) {
-  order[0] = 0;
-  order[1] = 1;
-  order[2] = params - 1;
-  for (int i = 3; i < params; ++i) order[i] = i - 1;
-}
-
 // Nested model fusion (SessionOptions::nested_models). The local model on
 // all K neighbours and the models on its first K-1, ..., K-s+1 neighbours
 // (each with the normal term of the first three) are fused into one, by
@@ -693,54 +707,68 @@ void NestedOrder(int params, int* order) {
 // least 1; LocalLeverage). Each nested model is the full one's normal
 // equations restricted to its columns, ridge and rigid prior included. With
 // the columns in NestedOrder, every nested system is a leading block of the
-// full one, so one Cholesky factor serves them all: a nested model costs two
-// triangular solves and its leverage a third, with no pass over the window.
+// full one, so one Cholesky factor serves them all, and the forward solves
+// of the full system serve every nested one (below): a nested model costs
+// one triangular solve of its size, with no pass over the window.
 // The fused coefficients are one affine model of the same design: model
 // averaging in the spirit of the survey's partitioned models (Sec. 6.5, Eqs.
 // 24-25) on the scale of one marker. The larger models fit the poses the
 // window saw more closely; the smaller ones extrapolate less wildly to poses
 // it did not see (fewer coefficients for the neighbours across a joint), and
 // their leverage says which is which frame by frame. `full` is the full
-// model's coefficients, `chol` the factor of its ridged system in NestedOrder
-// (`order`) and `rp` that system's right-hand side in the same order, `g`,
-// `h`, `yy`, `wsum` its unridged sums, `now` its design at the frame it fills.
-LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const LocalNormalMatrix& g,
-                                   const SmallCholesky& chol, const int* order, const LocalNormalVector& rp,
-                                   const LocalNormalVector& h, double yy, double wsum, const LocalDesignMatrix& now) {
+// model's coefficients, `chol` the factor of its ridged system G + ridge I in
+// NestedOrder (`order`), `u` L^-1 of that system's right-hand side rp in the
+// same order, `h`, `yy`, `wsum` its unridged sums, `now` its design at the
+// frame it fills.
+LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, const SmallCholesky& chol,
+                                   const int* order, const double* u, const LocalNormalVector& h, double yy,
+                                   double wsum, double ridge, const LocalDesignMatrix& now) {
   const int params = static_cast<int>(full.size());
+  // Forward substitution computes x_i from x_0 .. x_i alone, so the first n
+  // entries of L^-1 x are L_n^-1 of x's first n: one pass over the full
+  // factor serves every nested model. Running sums over i of (L^-1 A')_i^2
+  // (the leverage, trace(A_n G_n^-1 A_n') = |L_n^-1 A_n'|^2) and of u_i^2
+  // (u = L^-1 rp, so that c_n'rp_n = |u_n|^2).
+  double z[3][kMaxLocalParams];
+  for (int x = 0; x < 3; ++x) {
+    for (int i = 0; i < params; ++i) z[x][i] = now(x, order[i]);
+    chol.Forward(params, z[x]);
+  }
+  double lev[kMaxLocalParams + 1], uu[kMaxLocalParams + 1];
+  lev[0] = uu[0] = 0;
+  for (int i = 0; i < params; ++i) {
+    lev[i + 1] = lev[i] + (z[0][i] * z[0][i] + z[1][i] * z[1][i] + z[2][i] * z[2][i]);
+    uu[i + 1] = uu[i] + u[i] * u[i];
+  }
   double w_sum = 0;
   LocalNormalVector fused = LocalNormalVector::Zero(params);
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, kMaxLocalParams, 3> ap(params, 3);
-  for (int r = 0; r < params; ++r) ap.row(r) = now.col(order[r]).transpose();
   // j = 0 is the full model itself (its coefficients as solved by the
-  // caller; only its leverage is taken here).
+  // caller).
   for (int j = 0; j < models; ++j) {
     const int n = params - j;  // neighbours 1 .. n, and the normal term
     if (n < 3) break;
-    LocalNormalVector c = full;
-    if (j > 0) {
-      double cs[kMaxLocalParams];
-      for (int i = 0; i < n; ++i) cs[i] = rp(i);
-      chol.Forward(n, cs);
+    double cs[kMaxLocalParams];
+    if (j == 0) {
+      for (int i = 0; i < n; ++i) cs[i] = full(order[i]);
+    } else {
+      for (int i = 0; i < n; ++i) cs[i] = u[i];
       chol.Backward(n, cs);
-      bool finite = true;
-      for (int i = 0; i < n; ++i) finite = finite && std::isfinite(cs[i]);
-      if (!finite) continue;
-      c.setZero();
-      for (int i = 0; i < n; ++i) c(order[i]) = cs[i];
     }
-    // trace(A G_n^-1 A') = |L_n^-1 A'|^2
-    double leverage = 0;
-    for (int x = 0; x < 3; ++x) {
-      double z[kMaxLocalParams];
-      for (int i = 0; i < n; ++i) z[i] = ap(i, x);
-      chol.Forward(n, z);
-      for (int i = 0; i < n; ++i) leverage += z[i] * z[i];
+    // The residual sum w |y - A c|^2 = yy - 2 c'h + c'G_n c, where
+    // (G_n + ridge I) c = rp_n makes c'G_n c = |u_n|^2 - ridge |c|^2.
+    double ch = 0, cc = 0;
+    bool finite = true;
+    for (int i = 0; i < n; ++i) {
+      finite = finite && std::isfinite(cs[i]);
+      ch += cs[i] * h(order[i]);
+      cc += cs[i] * cs[i];
     }
-    leverage *= wsum / n;
+    if (!finite) continue;
+    const double res = std::max(0.0, yy - 2.0 * ch + uu[n] - ridge * cc);
+    double leverage = lev[n] * (wsum / n);
     if (!std::isfinite(leverage)) leverage = 1.0;
-    const double w = 1.0 / (WeightedResidualSquares(c, g, h, yy) / wsum * std::max(1.0, leverage) + 1e-9);
-    fused += w * c;
+    const double w = 1.0 / (res / wsum * std::max(1.0, leverage) + 1e-9);
+    for (int i = 0; i < n; ++i) fused(order[i]) += w * cs[i];
     w_sum += w;
   }
   return w_sum > 0 ? LocalNormalVector(fused / w_sum) : full;
@@ -1953,23 +1981,14 @@ class SessionImpl final : public Session {
     }
     SmallCholesky chol;
     if (!chol.Factor(gp)) return lm;
-    double cp[kMaxLocalParams];
-    for (int r = 0; r < params; ++r) cp[r] = rp(r);
-    chol.Forward(params, cp);
+    double u[kMaxLocalParams], cp[kMaxLocalParams];
+    for (int r = 0; r < params; ++r) u[r] = rp(r);
+    chol.Forward(params, u);
+    std::copy(u, u + params, cp);
     chol.Backward(params, cp);
     lm.coef.resize(params);
     for (int r = 0; r < params; ++r) lm.coef(order[r]) = cp[r];
     if (!lm.coef.allFinite()) return lm;
-    // (G + ridge I)^-1, column by column from the factor, back in the
-    // design's order.
-    lm.leverage_form.resize(params, params);
-    for (int c = 0; c < params; ++c) {
-      double e[kMaxLocalParams] = {};
-      e[c] = 1.0;
-      chol.Forward(params, e);
-      chol.Backward(params, e);
-      for (int r = 0; r < params; ++r) lm.leverage_form(order[r], order[c]) = e[r] * (wsum / params);
-    }
     if (opt_.nested_models > 1 && k > 3) {
       const double* pts[kMaxLocalParams];
       for (int i = 0; i < k; ++i) pts[i] = now->data() + 3 * neighbours[i];
@@ -1977,12 +1996,14 @@ class SessionImpl final : public Session {
       Vector3d origin;
       if (LocalDesignOf(k, pts, &a_now, &origin)) {
         const LocalNormalVector fused =
-            FuseNestedModels(opt_.nested_models, lm.coef, g, chol, order, rp, h, yy, wsum, a_now);
+            FuseNestedModels(opt_.nested_models, lm.coef, chol, order, u, h, yy, wsum, ridge, a_now);
         if (fused.allFinite()) lm.coef = fused;
       }
     }
     const double res = WeightedResidualSquares(lm.coef, g, h, yy);
     lm.rms_mm = std::sqrt(res / wsum);
+    lm.factor = chol;
+    lm.leverage_scale = wsum / params;
     lm.valid = true;
     return lm;
   }
