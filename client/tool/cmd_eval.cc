@@ -162,7 +162,12 @@ int RunEval(const Args& args) {
                  "                   stream read from --subscribe EP), with the daemon's own lookahead\n"
                  "                   and window; --lookahead-ms, --window-ms and --set do not apply to it\n"
                  "  --speed X        with --via: send at X times the recording's rate (default 1, live;\n"
-                 "                   0 = as fast as mendd takes it: give mendd --late-solves wait then)\n");
+                 "                   0 = as fast as mendd takes it: give mendd --late-solves wait then)\n"
+                 "  --verbose        per run (protocol, seed, method) on stderr: the 4 markers filled\n"
+                 "                   worst, and for `stream` the engine's counters\n"
+                 "  --trace LABEL    with --verbose, `stream`: every cut frame of the markers whose label\n"
+                 "                   contains LABEL (state, error, the engine's error estimate)\n"
+                 "  --set K=V,...    engine options for `stream` (SessionOptions fields; see cmd_eval.cc)\n");
     return args.Has("help") ? 0 : 2;
   }
   auto unknown = args.Unknown({"protocol", "seeds", "first-seed", "method", "lookahead-ms", "window-ms",
@@ -313,6 +318,24 @@ int RunEval(const Args& args) {
       for (int f = 0; f < input.frame_count(); ++f)
         for (int m = 0; m < input.marker_count(); ++m)
           if (!input.observed(f, m)) input.position_mm.block<1, 3>(f, 3 * m).setZero();
+      // --verbose: the 4 markers a method filled worst, by mean error over
+      // their cut frames (those it could fill: not in *unrec).
+      const auto print_worst = [&](const Eigen::MatrixXd& filled, const streaming::Mask* unrec) {
+        std::vector<std::pair<double, int>> per;
+        for (int m = 0; m < input.marker_count(); ++m) {
+          double sum = 0;
+          int n = 0;
+          for (int f = 0; f < input.frame_count(); ++f) {
+            if (!truth.observed(f, m) || input.observed(f, m) || (unrec && (*unrec)(f, m))) continue;
+            sum += (filled.block<1, 3>(f, 3 * m) - truth.position_mm.block<1, 3>(f, 3 * m)).norm();
+            ++n;
+          }
+          if (n) per.push_back({sum / n, m});
+        }
+        std::sort(per.rbegin(), per.rend());
+        for (size_t i = 0; i < std::min<size_t>(4, per.size()); ++i)
+          std::fprintf(stderr, "    worst %s: %.1f mm\n", truth.labels[per[i].second].c_str(), per[i].first);
+      };
       for (size_t mi = 0; mi < methods.size(); ++mi) {
         Row& row = rows[{static_cast<int>(pi), static_cast<int>(mi)}];
         row.protocol = streaming::OcclusionProtocolName(protocols[pi]);
@@ -352,19 +375,6 @@ int RunEval(const Args& args) {
                          (unsigned long long)c.marker_unrecoverable, (unsigned long long)c.solves_adopted,
                          (unsigned long long)c.solves_late, (unsigned long long)c.solves_not_converged,
                          c.current_rank);
-            // Worst markers by mean error over their cut frames.
-            std::vector<std::pair<double, int>> per;
-            for (int m = 0; m < input.marker_count(); ++m) {
-              double sum = 0;
-              int n = 0;
-              for (int f = 0; f < input.frame_count(); ++f) {
-                if (!truth.observed(f, m) || input.observed(f, m) || unrec(f, m)) continue;
-                sum += (filled->motion.position_mm.block<1, 3>(f, 3 * m) - truth.position_mm.block<1, 3>(f, 3 * m)).norm();
-                ++n;
-              }
-              if (n) per.push_back({sum / n, m});
-            }
-            std::sort(per.rbegin(), per.rend());
             const std::string trace = args.GetOr("trace", "");
             for (int m = 0; m < input.marker_count() && !trace.empty(); ++m) {
               if (truth.labels[m].find(trace) == std::string::npos) continue;
@@ -376,8 +386,7 @@ int RunEval(const Args& args) {
                              filled->error_mm(f, m));
               }
             }
-            for (size_t i = 0; i < std::min<size_t>(4, per.size()); ++i)
-              std::fprintf(stderr, "    worst %s: %.1f mm\n", truth.labels[per[i].second].c_str(), per[i].first);
+            print_worst(filled->motion.position_mm, &unrec);
           }
         } else {
           auto solver = streaming::solvers::MakeSolver(methods[mi], solver_params);
@@ -395,6 +404,10 @@ int RunEval(const Args& args) {
           }
           if (solved->summary.fallback_used) row.note = "fallback: " + solved->summary.notes;
           Accumulate(&row, streaming::MeasureFill(truth, input.observed, solved->completed_mm, bones), secs);
+          if (args.Has("verbose")) {
+            std::fprintf(stderr, "  %s seed %d %s:\n", row.protocol.c_str(), seed, row.method.c_str());
+            print_worst(solved->completed_mm, nullptr);
+          }
         }
       }
     }
