@@ -664,6 +664,17 @@ void NestedOrder(int params, int* order) {
   for (int i = 3; i < params; ++i) order[i] = i - 1;
 }
 
+// z[x] := L^-1 of row x of the design `a`, its columns in NestedOrder
+// (`order`): the leverage's trace(A (G + ridge I)^-1 A') is the sum of their
+// squares (LocalLeverage, FuseNestedModels).
+void ForwardDesignRows(const SmallCholesky& chol, const LocalDesignMatrix& a, const int* order, int params,
+                       double (*z)[kMaxLocalParams]) {
+  for (int x = 0; x < 3; ++x) {
+    for (int i = 0; i < params; ++i) z[x][i] = a(x, order[i]);
+    chol.Forward(params, z[x]);
+  }
+}
+
 // The leverage of the neighbours' configuration in frame `p` relative to the
 // model's training frames: tr(A G^-1 A') (A the design at p, G the weighted
 // normal matrix) over its weighted mean on the training frames, P / sum w.
@@ -680,13 +691,11 @@ double LocalLeverage(const LocalModel& lm, const VectorXd& p) {
   if (!LocalDesignOf(static_cast<int>(lm.neighbours.size()), pts, &a, &o)) return 1.0;
   int order[kMaxLocalParams];
   NestedOrder(params, order);
+  double z[3][kMaxLocalParams];
+  ForwardDesignRows(lm.factor, a, order, params, z);
   double r = 0;
-  for (int x = 0; x < 3; ++x) {
-    double z[kMaxLocalParams];
-    for (int i = 0; i < params; ++i) z[i] = a(x, order[i]);
-    lm.factor.Forward(params, z);
-    for (int i = 0; i < params; ++i) r += z[i] * z[i];
-  }
+  for (int x = 0; x < 3; ++x)
+    for (int i = 0; i < params; ++i) r += z[x][i] * z[x][i];
   r *= lm.leverage_scale;
   return std::isfinite(r) ? r : 1.0;
 }
@@ -730,10 +739,7 @@ LocalNormalVector FuseNestedModels(int models, const LocalNormalVector& full, co
   // (the leverage, trace(A_n G_n^-1 A_n') = |L_n^-1 A_n'|^2) and of u_i^2
   // (u = L^-1 rp, so that c_n'rp_n = |u_n|^2).
   double z[3][kMaxLocalParams];
-  for (int x = 0; x < 3; ++x) {
-    for (int i = 0; i < params; ++i) z[x][i] = now(x, order[i]);
-    chol.Forward(params, z[x]);
-  }
+  ForwardDesignRows(chol, now, order, params, z);
   double lev[kMaxLocalParams + 1], uu[kMaxLocalParams + 1];
   lev[0] = uu[0] = 0;
   for (int i = 0; i < params; ++i) {

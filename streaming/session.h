@@ -125,11 +125,11 @@ struct SessionOptions {
   // carry_neighbours if more) whose distance to it varied least over the
   // frames the lookahead saw it in, plus sight_proximity_weight times their
   // mean distance (mm per mm). With one such frame every std is 0, and the
-  // nearest are taken. Heavier than
-  // proximity_weight: a few frames measure a std roughly, and a carry's
-  // rotation misses in proportion to how far its markers are (measured on
-  // `edge` at lookaheads 250 ms, 1 s and 10 s: 0.01-0.04 better on every
-  // recording than the nearest markers; docs/accuracy-rounds.md).
+  // nearest are taken. Heavier than proximity_weight: a few frames measure a
+  // std roughly, and a carry's rotation misses in proportion to how far its
+  // markers are (measured on `edge` at lookaheads 250 ms, 1 s and 10 s:
+  // 0.01-0.04 better on every recording than the nearest markers;
+  // docs/accuracy-rounds.md).
   double sight_proximity_weight = 0.02;
   // A marker's candidate neighbours are ranked by the standard deviation of
   // their distance to it plus proximity_weight times their mean distance (mm
